@@ -18,6 +18,7 @@ import torch
 from torch import Tensor
 
 CHUNK_BYTES = 256 * 2**20  # default memory bound of one distance block of the torch backend
+KNN_BLOCK_BYTES = 32 * 2**20  # one [B, rows, n] distance block of the kNN search
 DIRECT_MAX_DIM = 8  # up to this dimension: exact differences; above: ||a||^2+||b||^2-2ab
 RADIUS_SLACK = 1e-5  # candidate radius r (1 + slack) + 1e-12; the exact d2 < r^2 test follows
 _INT32_MAX = 2**31 - 1
@@ -54,15 +55,99 @@ def pair_order(row: Tensor, col: Tensor, n_cols: Optional[int] = None) -> Tensor
 
 
 def dense_blocks(x: Tensor, batch: Tensor, size: int) -> Tuple[Tensor, Tensor, Tensor]:
-    """Pad points into ``[B, n_max, D]``; return (dense, valid mask [B, n_max], ptr)."""
+    """Pad points into ``[B, n_max, D]``; return (dense, valid mask [B, n_max], ptr).
+
+    Elements of equal size (e.g. windows after FixedPoints) give a view of ``x``, no copy.
+    """
     ptr = ptr_of(batch, size)
-    n_max = int((ptr[1:] - ptr[:-1]).max()) if x.size(0) else 0
+    count = ptr[1:] - ptr[:-1]
+    n_max = int(count.max()) if x.size(0) else 0
+    if n_max * size == x.size(0):  # every element has n_max points: a view
+        valid = torch.ones(size, n_max, dtype=torch.bool, device=x.device)
+        return x.view(size, n_max, x.size(1)), valid, ptr
     slot = torch.arange(x.size(0), device=x.device) - ptr[batch]
     dense = x.new_zeros(size, n_max, x.size(1))
     valid = torch.zeros(size, n_max, dtype=torch.bool, device=x.device)
     dense[batch, slot] = x
     valid[batch, slot] = True
     return dense, valid, ptr
+
+
+def dense_knn_slots(qd: Tensor, qvalid: Tensor, xd: Tensor, xvalid: Tensor, k: int,
+                    chunk_bytes: int = KNN_BLOCK_BYTES) -> Tensor:
+    r"""Exact k nearest x slots of every query slot, per element: ``[B, m, kk]``, ``kk = min(k, n)``.
+
+    :math:`\mathrm{kNN}(i) = \operatorname{arg\,topk}_{j \in \text{element of } i}
+    (-\lVert q_i - x_j\rVert^2)`, in no particular order within a row. Both sets are centred
+    on the mean of the element's x (distances do not change; the float32 error does).
+    For ``D <= 8`` exact differences; above, one ``bmm`` per block of query rows of
+    ``[q_i, 1] . [-2 x_j, |x_j|^2]`` = :math:`\lVert x_j\rVert^2 - 2 q_i \cdot x_j` (the row
+    constant :math:`\lVert q_i\rVert^2` does not change the ranking), then ``topk(k + 1)``.
+    Rows whose k-th and (k+1)-th distances differ by less than the error bound of that form,
+    :math:`4(D+2)\,\epsilon\,(\lVert q_i\rVert^2 + (\lVert q_i\rVert + d_{k+1})^2)`
+    (:math:`\lVert x_j\rVert \le \lVert q_i\rVert + d_{ij}`), are redone in float64, so the
+    result is the brute-force kNN up to exact ties. Entries of a row beyond its element's
+    x count point at invalid slots (the caller masks them with ``xvalid``).
+    """
+    size, n, dim = xd.shape
+    kk = min(int(k), n)
+    if kk == 0 or qd.size(1) == 0:
+        return torch.zeros(size, qd.size(1), kk, dtype=torch.long, device=xd.device)
+    xmask, qmask = xvalid.unsqueeze(2).to(xd.dtype), qvalid.unsqueeze(2).to(xd.dtype)
+    count = xvalid.sum(1).clamp_min(1).view(-1, 1, 1).to(xd.dtype)
+    centre = (xd * xmask).sum(1, keepdim=True) / count
+    xc, qc = (xd - centre) * xmask, (qd - centre) * qmask
+    direct = dim <= DIRECT_MAX_DIM
+    kq = kk if direct else min(kk + 1, n)  # one more, to see how close the (k+1)-th is
+    if not direct:
+        sqx = (xc * xc).sum(-1).masked_fill_(~xvalid, math.inf)
+        sqq = (qc * qc).sum(-1)
+        lhs = torch.cat([qc, torch.ones_like(qc[..., :1])], -1)
+        rhs = torch.cat([xc * -2.0, sqx.unsqueeze(-1)], -1).transpose(1, 2)
+    step = max(1, chunk_bytes // (size * n * xd.element_size() * (dim + 1 if direct else 1)))
+    blocks, recheck = [], []
+    for s in range(0, qd.size(1), step):
+        if direct:
+            d2 = (qc[:, s:s + step].unsqueeze(2) - xc.unsqueeze(1)).pow_(2).sum(-1)
+            d2.masked_fill_(~xvalid.unsqueeze(1), math.inf)
+        else:
+            d2 = torch.bmm(lhs[:, s:s + step], rhs)
+        val, loc = d2.topk(kq, dim=-1, largest=False, sorted=False)
+        if kq > kk:  # keep the kk nearest; flag rows whose k-th and (k+1)-th are within tol
+            two = val.topk(2, dim=-1).values  # (k+1)-th, k-th
+            sq_q = sqq[:, s:s + step]
+            far = (sq_q.sqrt() + (two[..., 0] + sq_q).clamp_min(0).sqrt()).square()
+            tol = 4 * (dim + 2) * torch.finfo(xd.dtype).eps * (sq_q + far)
+            recheck.append((two[..., 0] - two[..., 1] <= tol) & two[..., 0].isfinite())
+            loc = loc.gather(-1, val.topk(kk, dim=-1, largest=False, sorted=False)[1])
+        blocks.append(loc)
+    local = torch.cat(blocks, 1)
+    if recheck:  # near-ties: redo those rows in float64 (a few rows)
+        flagged = torch.cat(recheck, 1) & qvalid
+        for w in flagged.any(1).nonzero().flatten().tolist():
+            rows, xw = flagged[w].nonzero().flatten(), xc[w].double()
+            qw = qc[w].index_select(0, rows).double()
+            d2 = torch.addmm((xw * xw).sum(1), qw, xw.t(), alpha=-2.0)
+            local[w, rows] = d2.masked_fill_(~xvalid[w], math.inf).topk(
+                kk, dim=-1, largest=False, sorted=False)[1]
+    return local
+
+
+def knn_table(x: Tensor, batch: Tensor, size: int, k: int,
+              chunk_bytes: int = KNN_BLOCK_BYTES) -> Tuple[Tensor, Optional[Tensor]]:
+    """Self-kNN of ``x`` per element as a dense table (see :func:`radar_pyg.neighbors.knn_table`)."""
+    n_pts = x.size(0)
+    dense, valid_pt, ptr = dense_blocks(x, batch, size)
+    local = dense_knn_slots(dense, valid_pt, dense, valid_pt, k, chunk_bytes)
+    kk = local.size(2)
+    equal = dense.size(1) * size == n_pts
+    local = local.view(n_pts, kk) if equal else local[valid_pt]
+    idx = local + ptr[batch].unsqueeze(1)
+    count = ptr[1:] - ptr[:-1]
+    if kk == int(k) and bool((count[count > 0] >= kk).all()):
+        return idx, None
+    valid = local < count[batch].unsqueeze(1)
+    return torch.where(valid, idx, torch.arange(n_pts, device=x.device).unsqueeze(1)), valid
 
 
 def block_sq_dist(q: Tensor, xd: Tensor) -> Tensor:
@@ -79,7 +164,8 @@ def block_sq_dist(q: Tensor, xd: Tensor) -> Tensor:
 
 def torch_candidates(x, y, bx, by, size, k: Optional[int], r2: Optional[float],
                      chunk_bytes: int = CHUNK_BYTES) -> Tuple[Tensor, Tensor]:
-    """Dense torch search: the k nearest (``k``) and/or those with d2 < ``r2`` (widened).
+    """Dense torch search: the k nearest (``k``, exact: :func:`dense_knn_slots`) or those
+    with d2 < ``r2`` (widened; the exact test follows in the caller).
 
     Distance blocks of at most ``chunk_bytes``. Returns (row, col) in no particular order.
     """
@@ -88,25 +174,22 @@ def torch_candidates(x, y, bx, by, size, k: Optional[int], r2: Optional[float],
     n, m = xd.size(1), yd.size(1)
     if n == 0 or m == 0:
         return x.new_empty(0, dtype=torch.long), x.new_empty(0, dtype=torch.long)
+    if k is not None:
+        local = dense_knn_slots(yd, yvalid, xd, xvalid, k, min(chunk_bytes, KNN_BLOCK_BYTES))
+        count = (ptr_x[1:] - ptr_x[:-1]).view(-1, 1, 1)
+        ok = yvalid.unsqueeze(2) & (local < count)
+        b, q, _ = ok.nonzero(as_tuple=True)
+        return ptr_y[b] + q, ptr_x[b] + local[ok]
     # widened radius (the mm formula errs a little); the exact d2 < r^2 check comes later
     slack = RADIUS_SLACK if x.size(1) <= DIRECT_MAX_DIM else 1e-3
-    r2_test = None if r2 is None else r2 * (1.0 + slack) + 1e-12
+    r2_test = r2 * (1.0 + slack) + 1e-12
     per_row = size * n * (x.size(1) + 2 if x.size(1) <= DIRECT_MAX_DIM else 3) * x.element_size()
     step = max(1, chunk_bytes // per_row)  # query slots per distance block
     rows, cols = [], []
     for s in range(0, m, step):
         d2 = block_sq_dist(yd[:, s:s + step], xd)
-        keep = xvalid.unsqueeze(1) & yvalid[:, s:s + step].unsqueeze(2)
-        if r2_test is not None:
-            keep &= d2 < r2_test
-        if k is None:
-            b, q, j = keep.nonzero(as_tuple=True)
-        else:
-            d2 = d2.masked_fill_(~keep, math.inf)
-            dist, idx = d2.topk(min(k, n), dim=-1, largest=False, sorted=False)
-            ok = torch.isfinite(dist)
-            b, q, _ = ok.nonzero(as_tuple=True)
-            j = idx[ok]
+        keep = xvalid.unsqueeze(1) & yvalid[:, s:s + step].unsqueeze(2) & (d2 < r2_test)
+        b, q, j = keep.nonzero(as_tuple=True)
         rows.append(ptr_y[b] + s + q)
         cols.append(ptr_x[b] + j)
     return torch.cat(rows), torch.cat(cols)

@@ -40,7 +40,7 @@ from torch import Tensor
 
 from radar_pyg import _neighbor_backends as _backends
 
-__all__ = ["knn", "knn_graph", "radius", "radius_graph", "radius_graph_sq_dist", "fps", "BACKENDS"]
+__all__ = ["knn", "knn_graph", "knn_table", "radius", "radius_graph", "radius_graph_sq_dist", "fps", "BACKENDS"]
 
 BACKENDS = ("auto", "torch", "scipy", "torch_cluster")
 _CHUNK_BYTES = _backends.CHUNK_BYTES  # memory bound of one torch distance block (tests shrink it)
@@ -235,6 +235,37 @@ def knn_graph(x: Tensor, k: int, batch: Optional[Tensor] = None, loop: bool = Fa
     _check_options(flow=flow, loop=loop)
     row, col = _knn_pairs(x, x, k, batch, batch, backend, drop_self=not loop)
     return torch.stack([col, row] if flow == "source_to_target" else [row, col])
+
+
+@torch.no_grad()
+def knn_table(x: Tensor, k: int, batch: Optional[Tensor] = None,
+              num_windows: Optional[int] = None) -> Tuple[Tensor, Optional[Tensor]]:
+    r"""The ``k`` nearest points of every point of ``x`` in its own batch element, as a table.
+
+    :math:`\mathrm{kNN}(i) = \operatorname{arg\,topk}_{j:\,b_j=b_i}(-\lVert x_i-x_j\rVert^2)`,
+    the point itself included (the dynamic graph of DGCNN, Wang et al.). Returns
+    ``(idx, valid)``: ``idx [N, k']`` global indices into ``x``, ``k' = min(k, largest
+    element)``, in no particular order within a row; ``valid [N, k']`` marks real entries
+    (the others hold the point itself) or is ``None`` when every element has ``>= k``
+    points. ``num_windows``: the batch size B, if known (trailing empty elements).
+
+    Exact: the same sets as :func:`knn` (and brute force) up to ties at the k-th distance.
+    Always the dense torch search (``backend="torch"`` of :func:`knn`: one ``bmm`` per block
+    of rows, float64 re-check of near-ties), on any device: for D > 8 on CPU it is what
+    ``backend="auto"`` picks anyway (faster than torch_cluster's k-d tree, see :func:`knn`).
+    """
+    k = _check_int(k, "k", 1)
+    x = _check_points(x, "x")
+    batch = _check_batch(batch, x.size(0), x.device, "batch")
+    size = int(batch[-1]) + 1 if batch.numel() else 1
+    if num_windows is not None:
+        num_windows = _check_int(num_windows, "num_windows", 1)
+        if num_windows < size:
+            raise ValueError(f"num_windows={num_windows} is smaller than batch.max() + 1 = {size}")
+        size = num_windows
+    if x.size(0) == 0:
+        return torch.empty(0, 0, dtype=torch.long, device=x.device), None
+    return _backends.knn_table(x, batch, size, k)
 
 
 def _radius_pairs(x, y, r, batch_x, batch_y, max_num_neighbors, backend, drop_self: bool):

@@ -139,7 +139,7 @@ import copy  # noqa: E402
 from torch_geometric.nn import global_max_pool  # noqa: E402
 from torch_geometric.utils import add_remaining_self_loops  # noqa: E402
 
-from radar_pyg.nn.blocks import _dense_knn  # noqa: E402
+from radar_pyg.neighbors import knn_table  # noqa: E402
 from radar_pyg.nn.dgcnn import _run  # noqa: E402
 
 
@@ -252,7 +252,7 @@ def edge_sets(edges, n):
 
 
 @pytest.mark.parametrize("dim,spread", [(3, 3.0), (40, 3.0), (64, 1e-3)])
-def test_dense_knn_equals_float64_brute_force(dim, spread):
+def test_knn_table_equals_float64_brute_force(dim, spread):
     # spread 1e-3: tight clusters far from the origin, where |x|^2 >> distances and the
     # float32 matmul form alone mis-orders near neighbours (the exact re-check must fix it)
     g = torch.Generator().manual_seed(dim)
@@ -261,14 +261,14 @@ def test_dense_knn_equals_float64_brute_force(dim, spread):
     centres = torch.randn(4, dim, generator=g) * 10
     x = centres[torch.randint(0, 4, (int(sizes.sum()),), generator=g)]
     x = x + torch.randn(x.shape, generator=g) * spread
-    idx, valid = _dense_knn(x, batch, 10)
+    idx, valid = knn_table(x, 10, batch)
     assert idx.shape == (x.size(0), 10) and valid is not None
     assert bool((batch[idx] == batch[:, None]).all())
     got = torch.stack([idx[valid], torch.arange(x.size(0))[:, None].expand_as(idx)[valid]])
     ref = brute_knn(x, batch, 10)
     assert got.size(1) == ref.size(1) == 70 * 10 + 6 * 6 + 33 * 10
     assert torch.equal(edge_sets(got, x.size(0)), edge_sets(ref, x.size(0)))
-    full_idx, full_valid = _dense_knn(x[:70], batch[:70], 10)
+    full_idx, full_valid = knn_table(x[:70], 10, batch[:70])
     assert full_valid is None and full_idx.shape == (70, 10)
 
 

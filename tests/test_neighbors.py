@@ -215,6 +215,50 @@ def test_knn_torch_chunking_matches_single_block(monkeypatch):
     assert torch.equal(radius_graph(x, 1.0, batch, backend="torch"), expected)
 
 
+def tight_clusters(dim, n, seed, spread=1e-3):
+    """float32 points in tight clusters far from the origin: |x|^2 >> the distances, where
+    the matmul form of the squared distance alone mis-orders near neighbours."""
+    g = torch.Generator().manual_seed(seed)
+    centres = torch.randn(4, dim, generator=g) * 10
+    x = centres[torch.randint(0, 4, (n,), generator=g)]
+    return x + torch.randn(x.shape, generator=g) * spread
+
+
+def float64_knn_sets(x, y, bx, by, k):
+    """Sorted (query, neighbour) keys of the float64 brute-force k nearest."""
+    ref = ref_knn(x.double(), y.double(), bx, by, k)
+    return np.sort(ref[0] * len(x) + ref[1])
+
+
+@pytest.mark.parametrize("dim", [16, 64])
+def test_knn_torch_backend_is_exact_on_near_ties(dim):
+    # the float32 bmm alone misses the true k-th neighbour here; rows whose k-th and
+    # (k+1)-th distances are within the error bound are redone in float64
+    x = tight_clusters(dim, 120, seed=dim)
+    bx = torch.zeros(120, dtype=torch.long)
+    y, by = x[::3].clone(), bx[::3].clone()
+    out = knn(x, y, 10, bx, by, backend="torch").numpy()
+    np.testing.assert_array_equal(np.sort(out[0] * len(x) + out[1]), float64_knn_sets(x, y, bx, by, 10))
+
+
+def test_knn_table_rows_and_padding():
+    x, batch = batched_points(dim=5, counts=(30, 4, 0, 25), seed=12)
+    idx, valid = nb.knn_table(x, 6, batch, num_windows=5)  # element 1 has 4 < 6 points
+    assert idx.shape == (59, 6) and valid.shape == (59, 6)
+    assert bool((batch[idx] == batch[:, None]).all())
+    assert valid.sum(1).tolist() == [6] * 30 + [4] * 4 + [6] * 25
+    rows = torch.arange(59)[:, None].expand_as(idx)
+    got = np.sort((rows[valid] * 59 + idx[valid]).numpy())
+    ref = ref_knn(x, x, batch, batch, 6)
+    np.testing.assert_array_equal(got, np.sort(ref[0] * 59 + ref[1]))
+    assert bool((idx[~valid] == rows[~valid]).all())  # padding holds the point itself
+    full, none = nb.knn_table(x[:30], 6)
+    assert none is None and full.shape == (30, 6)
+    with pytest.raises(ValueError, match="num_windows=2 is smaller"):
+        nb.knn_table(x, 6, batch, num_windows=2)
+    assert nb.knn_table(torch.empty(0, 3), 4)[0].shape == (0, 0)
+
+
 def test_inputs_requiring_grad_are_fine_and_outputs_are_indices():
     x, batch = batched_points(counts=(30, 20))
     x.requires_grad_(True)

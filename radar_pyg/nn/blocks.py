@@ -9,11 +9,10 @@
 
 The EdgeConv is computed without a Linear on every edge (see :class:`EdgeConvLayer`);
 its results equal ``torch_geometric.nn.EdgeConv`` with the same weights (checked by
-``tests/test_models.py``). ``_dense_knn`` is the brute-force feature-space kNN it uses.
+``tests/test_models.py``). Its feature-space kNN is :func:`radar_pyg.neighbors.knn_table`.
 """
 from __future__ import annotations
 
-import math
 import warnings
 from typing import Optional, Sequence
 
@@ -22,9 +21,10 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 from torch_geometric.nn import EdgeConv, global_max_pool
-from torch_geometric.utils import add_remaining_self_loops, to_dense_batch
+from torch_geometric.utils import add_remaining_self_loops
 
-_KNN_BLOCK_BYTES = 32 * 2**20  # one [B, rows, n] distance block of _dense_knn
+from radar_pyg.neighbors import knn_table
+
 _EDGE_BLOCK_BYTES = 64 * 2**20  # one [width, rows, C] block of gathered neighbour values
 
 
@@ -51,74 +51,6 @@ def shared_mlp(
         if dropout > 0:
             layers.append(nn.Dropout(dropout))
     return nn.Sequential(*layers)
-
-
-@torch.no_grad()
-def _dense_knn(x: Tensor, batch: Tensor, k: int, num_windows: Optional[int] = None):
-    r"""The ``k`` nearest points of every point in its own window, by brute force.
-
-    :math:`\mathrm{kNN}(i) = \operatorname{arg\,topk}_{j:\,b_j=b_i}(-\lVert x_i-x_j\rVert^2)`,
-    the point itself included. Windows are padded to ``[B, n, D]`` (``batch`` sorted, as
-    PyG makes it) and centred; per block of query rows one ``torch.bmm`` gives
-    :math:`\lVert x_j\rVert^2 - 2\,x_i\cdot x_j` (the row constant :math:`\lVert x_i\rVert^2`
-    does not change the ranking), ``D <= 8`` exact squared differences, then ``topk``. Rows
-    whose k-th and (k+1)-th distances differ by less than the float32 error bound of the
-    matmul form, :math:`4(D+2)\,\epsilon\,(\lVert x_i\rVert^2 + (\lVert x_i\rVert + d_{k+1})^2)`,
-    are redone in float64, so the result is the brute-force kNN up to exact ties.
-
-    Returns ``(idx, valid)``: ``idx [N, k']`` global neighbour indices in no particular
-    order, ``k' = min(k, largest window)``; ``valid [N, k']`` marks real entries (the others
-    hold the point itself), or is ``None`` when every window has ``>= k`` points (rows full).
-    """
-    x = x.detach()
-    x = x.float() if x.dtype in (torch.float16, torch.bfloat16) else x
-    n_pts = x.size(0)
-    size = int(num_windows) if num_windows else int(batch[-1]) + 1
-    count = torch.bincount(batch, minlength=size)
-    ptr, n = torch.cumsum(count, 0) - count, int(count.max())
-    if n * size == n_pts:  # equal windows (e.g. after FixedPoints): a view, no padding
-        dense, valid_pt = x.view(size, n, -1), torch.ones(size, n, dtype=torch.bool, device=x.device)
-    else:
-        dense, valid_pt = to_dense_batch(x, batch, batch_size=size)
-    mask = valid_pt.unsqueeze(2).to(x.dtype)
-    centre = (dense * mask).sum(1, keepdim=True) / count.clamp_min(1).view(-1, 1, 1).to(x.dtype)
-    dense = (dense - centre) * mask
-    kk, dim = min(int(k), n), x.size(1)
-    kq = kk if dim <= 8 else min(kk + 1, n)  # one more, to see how close the (k+1)-th is
-    if dim > 8:  # one bmm of [x_i, 1] and [-2 x_j, |x_j|^2] gives |x_j|^2 - 2 x_i . x_j
-        sq = (dense * dense).sum(-1).masked_fill_(~valid_pt, math.inf)
-        lhs = torch.cat([dense, torch.ones_like(dense[..., :1])], -1)
-        rhs = torch.cat([dense * -2.0, sq.unsqueeze(-1)], -1).transpose(1, 2)
-    step = max(1, _KNN_BLOCK_BYTES // (size * n * x.element_size() * (3 if dim <= 8 else 1)))
-    blocks, recheck = [], []
-    for s in range(0, n, step):
-        q = dense[:, s:s + step]
-        if dim <= 8:
-            d2 = (q.unsqueeze(2) - dense.unsqueeze(1)).pow_(2).sum(-1)
-            d2.masked_fill_(~valid_pt.unsqueeze(1), math.inf)
-        else:
-            d2 = torch.bmm(lhs[:, s:s + step], rhs)
-        val, loc = d2.topk(kq, dim=-1, largest=False, sorted=False)
-        if kq > kk:  # keep the kk nearest; flag rows whose k-th and (k+1)-th are within tol
-            two = val.topk(2, dim=-1).values  # (k+1)-th, k-th
-            sq_q = sq[:, s:s + step]  # |x_j| <= |x_i| + d_ij bounds the error of x_i . x_j
-            far = (sq_q.sqrt() + (two[..., 0] + sq_q).clamp_min(0).sqrt()).square()
-            tol = 4 * (dim + 2) * torch.finfo(x.dtype).eps * (sq_q + far)
-            recheck.append((two[..., 0] - two[..., 1] <= tol) & two[..., 0].isfinite())
-            loc = loc.gather(-1, val.topk(kk, dim=-1, largest=False, sorted=False)[1])
-        blocks.append(loc)
-    local = torch.cat(blocks, 1)  # [B, n, k'] indices within the window
-    flagged = torch.cat(recheck, 1) & valid_pt if recheck else valid_pt[:, :0]
-    for w in flagged.any(1).nonzero().flatten().tolist():  # near-ties: redo those rows
-        rows, xw = flagged[w].nonzero().flatten(), dense[w].double()  # float64, a few rows
-        d2 = torch.addmm((xw * xw).sum(1), xw[rows], xw.t(), alpha=-2.0).masked_fill_(~valid_pt[w], math.inf)
-        local[w, rows] = d2.topk(kk, dim=-1, largest=False, sorted=False)[1]
-    local = local.view(n_pts, kk) if n * size == n_pts else local[valid_pt]
-    idx = local + ptr[batch].unsqueeze(1)
-    if kk == int(k) and bool((count[count > 0] >= kk).all()):
-        return idx, None
-    valid = local < count[batch].unsqueeze(1)
-    return torch.where(valid, idx, torch.arange(n_pts, device=x.device).unsqueeze(1)), valid
 
 
 class _Neighbourhood:
@@ -347,7 +279,8 @@ class EdgeConvLayer(nn.Module):
       gives each point all points of its window.
     - ``graph="knn_pos"``: the same kNN on ``pos`` instead of the features.
 
-    The kNN is a brute-force dense search per window (``_dense_knn``, no torch-cluster).
+    The kNN is :func:`radar_pyg.neighbors.knn_table`: exact, dense per window, no
+    torch-cluster needed.
     """
 
     def __init__(self, in_channels: int, out_channels: int, graph: str = "knn", k: int = 20):
@@ -369,7 +302,7 @@ class EdgeConvLayer(nn.Module):
         space = x if self.graph == "knn" else pos
         if space is None:
             raise ValueError("EdgeConvLayer(graph='knn_pos'): the batch has no pos")
-        return _Neighbourhood.from_knn(*_dense_knn(space, batch, self.k, num_windows))
+        return _Neighbourhood.from_knn(*knn_table(space, self.k, batch, num_windows))
 
     def build_graph(self, x: Tensor, batch: Tensor, edge_index: Tensor | None = None,
                     pos: Tensor | None = None) -> Tensor:
