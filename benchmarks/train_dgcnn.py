@@ -31,6 +31,7 @@ starts) or ``--threads 1`` avoid that. Runs in the main venv or in a venv with t
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import platform
 import statistics
@@ -219,7 +220,9 @@ def inference(model, raw: list[Data], repeat: int):
     with torch.inference_mode():
         for i in range(repeat + 1):
             t0 = time.perf_counter()
-            data = features(raw[i % len(raw)].clone())
+            # a shallow copy, as PyG's BaseTransform makes (Data.clone() would deep-copy the
+            # window's detection uuids, ~15 ms at 3925 detections, which is not feature work)
+            data = features(copy.copy(raw[i % len(raw)]))
             t1 = time.perf_counter()
             labels = model(Batch.from_data_list([data])).argmax(-1)
             t2 = time.perf_counter()
@@ -229,6 +232,27 @@ def inference(model, raw: list[Data], repeat: int):
                 parts["total"].append(t2 - t0)
     assert labels.numel() == raw[0].num_nodes
     return {k: statistics.median(v) for k, v in parts.items()}
+
+
+def matmul_floor(model: DGCNN, n: int, repeat: int) -> None:
+    """Print the matmul work of one window through ``model`` and the time it needs at this
+    CPU's measured sgemm rate: a lower bound of the model's latency for the dense exact kNN."""
+    widths = (model.in_channels,) + model.conv_channels
+    gram = sum(2 * n * n * (c + 1) for c in widths[1:-1])  # [x_i, 1] . [-2 x_j, |x_j|^2]
+    proj = sum(2 * n * c_in * 2 * c_out for c_in, c_out in zip(widths[:-1], widths[1:]))
+    head_in = (sum(model.conv_channels),) + model.head_channels + (model.num_classes,)
+    head = sum(2 * n * a * b for a, b in zip(head_in[:-1], head_in[1:]))
+    c = model.conv_channels[0] + 1
+    a, b = torch.randn(1, n, c), torch.randn(1, c, n)
+    wall, _ = timed(lambda: torch.bmm(a, b), repeat)
+    rate = 2 * n * n * c / wall
+    d2 = torch.rand(n, n)
+    topk, _ = timed(lambda: d2.topk(model.k + 1, dim=-1, largest=False), repeat)
+    total = gram + proj + head
+    print(f"# matmul per window: kNN Gram {gram / 1e9:.2f} + EdgeConv projections {proj / 1e9:.2f} + "
+          f"head {head / 1e9:.2f} = {total / 1e9:.2f} GFLOP; sgemm [{n}x{c}]x[{c}x{n}] runs at "
+          f"{rate / 1e9:.1f} GFLOP/s here -> >= {total / rate * 1e3:.1f} ms; one topk({model.k + 1}) "
+          f"over [{n}, {n}] {topk * 1e3:.1f} ms (x{len(widths) - 2} layers)", flush=True)
 
 
 def main() -> None:
@@ -254,7 +278,7 @@ def main() -> None:
           f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}; CPU {cpu} x {os.cpu_count()}; "
           f"load before {os.getloadavg()[0]:.2f}")
     source, raw = load_windows(args.source, args.points, args.batch + 4, args.seed)
-    feats = [features(w.clone()) for w in raw]
+    feats = [features(copy.copy(w)) for w in raw]
     batch = Batch.from_data_list(feats[:args.batch])
     deg = torch.bincount(batch.edge_index[1], minlength=batch.num_nodes).float()
     print(f"# windows: {source}; {args.points} points; radius-graph degree mean {deg.mean():.1f} "
@@ -271,6 +295,7 @@ def main() -> None:
               f"(features {inf['features'] * 1e3:6.1f} + model {inf['model'] * 1e3:7.1f})", flush=True)
 
     report("radar_pyg DGCNN (fused EdgeConv)", DGCNN(IN_CHANNELS, NUM_CLASSES), args.repeat)
+    matmul_floor(DGCNN(IN_CHANNELS, NUM_CLASSES), args.points, args.repeat)
     if args.previous:
         check = DGCNN(IN_CHANNELS, NUM_CLASSES, dropout=0.0).eval()
         inputs = []

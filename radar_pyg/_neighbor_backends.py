@@ -74,7 +74,7 @@ def dense_blocks(x: Tensor, batch: Tensor, size: int) -> Tuple[Tensor, Tensor, T
 
 
 def dense_knn_slots(qd: Tensor, qvalid: Tensor, xd: Tensor, xvalid: Tensor, k: int,
-                    chunk_bytes: int = KNN_BLOCK_BYTES) -> Tensor:
+                    chunk_bytes: Optional[int] = None) -> Tensor:
     r"""Exact k nearest x slots of every query slot, per element: ``[B, m, kk]``, ``kk = min(k, n)``.
 
     :math:`\mathrm{kNN}(i) = \operatorname{arg\,topk}_{j \in \text{element of } i}
@@ -90,6 +90,7 @@ def dense_knn_slots(qd: Tensor, qvalid: Tensor, xd: Tensor, xvalid: Tensor, k: i
     x count point at invalid slots (the caller masks them with ``xvalid``).
     """
     size, n, dim = xd.shape
+    chunk_bytes = KNN_BLOCK_BYTES if chunk_bytes is None else chunk_bytes
     kk = min(int(k), n)
     if kk == 0 or qd.size(1) == 0:
         return torch.zeros(size, qd.size(1), kk, dtype=torch.long, device=xd.device)
@@ -112,14 +113,15 @@ def dense_knn_slots(qd: Tensor, qvalid: Tensor, xd: Tensor, xvalid: Tensor, k: i
             d2.masked_fill_(~xvalid.unsqueeze(1), math.inf)
         else:
             d2 = torch.bmm(lhs[:, s:s + step], rhs)
-        val, loc = d2.topk(kq, dim=-1, largest=False, sorted=False)
+        # sorted: free for k << n (a partial sort), and gives the k-th and (k+1)-th directly
+        val, loc = d2.topk(kq, dim=-1, largest=False, sorted=kq > kk)
         if kq > kk:  # keep the kk nearest; flag rows whose k-th and (k+1)-th are within tol
-            two = val.topk(2, dim=-1).values  # (k+1)-th, k-th
+            kth, next_ = val[..., kk - 1], val[..., kk]
             sq_q = sqq[:, s:s + step]
-            far = (sq_q.sqrt() + (two[..., 0] + sq_q).clamp_min(0).sqrt()).square()
+            far = (sq_q.sqrt() + (next_ + sq_q).clamp_min(0).sqrt()).square()
             tol = 4 * (dim + 2) * torch.finfo(xd.dtype).eps * (sq_q + far)
-            recheck.append((two[..., 0] - two[..., 1] <= tol) & two[..., 0].isfinite())
-            loc = loc.gather(-1, val.topk(kk, dim=-1, largest=False, sorted=False)[1])
+            recheck.append((next_ - kth <= tol) & next_.isfinite())
+            loc = loc[..., :kk]
         blocks.append(loc)
     local = torch.cat(blocks, 1)
     if recheck:  # near-ties: redo those rows in float64 (a few rows)
@@ -134,7 +136,7 @@ def dense_knn_slots(qd: Tensor, qvalid: Tensor, xd: Tensor, xvalid: Tensor, k: i
 
 
 def knn_table(x: Tensor, batch: Tensor, size: int, k: int,
-              chunk_bytes: int = KNN_BLOCK_BYTES) -> Tuple[Tensor, Optional[Tensor]]:
+              chunk_bytes: Optional[int] = None) -> Tuple[Tensor, Optional[Tensor]]:
     """Self-kNN of ``x`` per element as a dense table (see :func:`radar_pyg.neighbors.knn_table`)."""
     n_pts = x.size(0)
     dense, valid_pt, ptr = dense_blocks(x, batch, size)

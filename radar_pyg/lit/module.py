@@ -172,8 +172,8 @@ class PointClassifier(LightningModule):
 
     def _eval_step(self, batch, stage: str) -> DetectionPredictions:
         logits = self(batch)
-        self.log(f"{stage}/loss", self._loss(logits, batch), on_epoch=True,
-                 batch_size=self._num_windows(batch))
+        self.log(f"{stage}/loss", self._loss(logits, batch), on_epoch=True, sync_dist=True,
+                 batch_size=self._num_windows(batch))  # mean over all processes under DDP
         scored = every_detection_once(batch, logits)
         if scored.target is None:
             raise ValueError(f"PointClassifier: {stage} batch has no labels y to score")

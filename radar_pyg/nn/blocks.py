@@ -25,7 +25,8 @@ from torch_geometric.utils import add_remaining_self_loops
 
 from radar_pyg.neighbors import knn_table
 
-_EDGE_BLOCK_BYTES = 64 * 2**20  # one [width, rows, C] block of gathered neighbour values
+_EDGE_BLOCK_BYTES = 8 * 2**20  # one [width, rows, C] block of gathered neighbour values (8 MiB:
+# measured ~20 ms/window faster than 64 MiB at 3072 points, the max then reads from cache)
 
 
 def shared_mlp(
