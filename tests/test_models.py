@@ -281,3 +281,23 @@ def test_head_dropout_keeps_the_nn_dropout_distribution():
     assert abs(float((out == 0).float().mean()) - 0.5) < 0.01
     drop.eval()
     assert torch.equal(_run([drop], z), z)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+@pytest.mark.parametrize("first_graph", ["radius", "knn"])
+def test_dgcnn_on_cuda_matches_cpu(first_graph):
+    # the same function on both devices: exact kNN graphs (float64 re-check of near-ties)
+    data = batch_of([40, 31, 3], seed=9)
+    model = tiny(k=6, first_graph=first_graph)
+    randomise_batchnorm(model, seed=3)
+    gpu, data_gpu = copy.deepcopy(model).cuda(), data.clone().to("cuda")  # .to moves in place
+    for training in (True, False):
+        model.train(training), gpu.train(training)
+        out, out_gpu = model(data), gpu(data_gpu)
+        assert out_gpu.is_cuda
+        torch.testing.assert_close(out_gpu.cpu(), out, rtol=1e-4, atol=1e-5)
+        if training:
+            torch.nn.functional.cross_entropy(out, data.y).backward()
+            torch.nn.functional.cross_entropy(out_gpu, data_gpu.y).backward()
+            for (name, p), (_, q) in zip(model.named_parameters(), gpu.named_parameters()):
+                torch.testing.assert_close(q.grad.cpu(), p.grad, rtol=1e-3, atol=1e-5, msg=name)
