@@ -215,6 +215,21 @@ def test_accelerator_auto_picks_the_gpu(tiny):
     assert cli.results["num_detections"] == expected_detections(tiny)
 
 
+def test_tensorboard_logger_when_tensorboard_is_installed(tiny):
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    cli = fit(tiny, "tb", "--trainer.max_epochs", "1")
+    events = list((Path(cli.run_dir) / "tensorboard").glob("events.out.tfevents.*"))
+    assert events, "no TensorBoard event file in the run folder"
+    tags = set()
+    for path in events:
+        acc = EventAccumulator(str(path))
+        acc.Reload()
+        tags |= set(acc.Tags()["scalars"])
+    assert {"train/loss_epoch", "val/f1_macro", "val/loss"} <= tags
+
+
 # ----------------------------------------------------------------------------- configuration
 @pytest.mark.parametrize("path", EXPERIMENTS, ids=lambda p: str(p.relative_to(REPO)))
 def test_print_config_of_every_experiment(path, capsys):
