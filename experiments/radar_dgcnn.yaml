@@ -14,16 +14,20 @@
 #     at validation/test) instead of the thesis's "drop static first" by the true label:
 #     with the label rule the model never sees the static detections that look moving
 #     (|vr_compensated| >= 0.2 m/s: noise, ghosts), which the label-free test selection
-#     keeps, and test F1-macro fell from 0.41 to 0.26 (runs below);
+#     keeps, and test F1-macro fell from 0.41 to 0.26 (runs below, commit 4eeec0a);
 #   - Adam lr 1e-3 with a cosine schedule over 12 epochs instead of SGD lr 1e-4 momentum
 #     0.9 (SGD at 1e-4 barely moves in the ~700 steps this budget allows);
 #   - 12 epochs of 60 batches (240 of the 660 training windows each, reshuffled) instead
 #     of 30 full epochs.
-# Measured here (2-core CPU, machine otherwise idle, data already cached; the first run
-# adds ~1 min to simulate and process it): radar_dgcnn.yaml 7 min 25 s, test F1-macro
-# 0.411 on the 4 simulated validation sequences (779,493 detections), against 0.313 for
-# the per-point baseline and 0.539 for the neighbourhood baseline of docs/difficulty.md.
-# Same profile with train_selection: label and 8 epochs without schedule: test F1 0.260.
+# Measured here (2-core CPU, nothing else running, fresh clone, 2026-12-12): radar_dgcnn.yaml
+# from an empty data cache (simulating and processing sim-default included) 7 min 24 s,
+# test F1-macro 0.400 (precision 0.557, recall 0.421) on the 4 simulated validation
+# sequences (779,493 detections), against 0.313 for the per-point baseline and 0.539 for
+# the neighbourhood baseline of docs/difficulty.md. The same seed gave 0.411 at commit
+# 4eeec0a, whose only numerical difference is the float summation order of the EdgeConv
+# BatchNorm statistics (blocks of 64 instead of 8 MiB): rounding alone moves this short
+# run by ~0.01. At 4eeec0a, with train_selection: label and 8 epochs without schedule:
+# test F1 0.260.
 # The exact thesis protocol (SGD lr 1e-4, momentum 0.9, 30 epochs, 3072 points) is
 # experiments/thesis/radar_dgcnn_radarscenes.yaml (real RadarScenes, a GPU advised).
 seed_everything: 0
