@@ -97,12 +97,14 @@ def dense_knn_slots(qd: Tensor, qvalid: Tensor, xd: Tensor, xvalid: Tensor, k: i
     xmask, qmask = xvalid.unsqueeze(2).to(xd.dtype), qvalid.unsqueeze(2).to(xd.dtype)
     count = xvalid.sum(1).clamp_min(1).view(-1, 1, 1).to(xd.dtype)
     centre = (xd * xmask).sum(1, keepdim=True) / count
-    xc, qc = (xd - centre) * xmask, (qd - centre) * qmask
+    xc = (xd - centre) * xmask
+    same = qd is xd and qvalid is xvalid  # self-kNN (knn_table): centre and norms once
+    qc = xc if same else (qd - centre) * qmask
     direct = dim <= DIRECT_MAX_DIM
     kq = kk if direct else min(kk + 1, n)  # one more, to see how close the (k+1)-th is
     if not direct:
-        sqx = (xc * xc).sum(-1).masked_fill_(~xvalid, math.inf)
         sqq = (qc * qc).sum(-1)
+        sqx = (sqq if same else (xc * xc).sum(-1)).masked_fill(~xvalid, math.inf)
         lhs = torch.cat([qc, torch.ones_like(qc[..., :1])], -1)
         rhs = torch.cat([xc * -2.0, sqx.unsqueeze(-1)], -1).transpose(1, 2)
     step = max(1, chunk_bytes // (size * n * xd.element_size() * (dim + 1 if direct else 1)))
