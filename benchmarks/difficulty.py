@@ -20,8 +20,15 @@ chosen on the held-out sequences by F1-macro from :data:`STATIC_GRID`
 scored on the validation sequences at argmax and at that t. The validation sequences are
 never used to choose t.
 
+``--val-sequences`` names train sequences that are the models' validation split (default
+with ``--builtin``: the built-in dataset's validation drives, e.g. sequence_17 ... 20 of
+sim-default, :attr:`radar_pyg.data.builtin.SimSpec.val_names`). They are left out of the
+training data, so both baselines train on exactly the sequences a model trains on, and
+``--static-threshold`` then chooses t on them, with the classifier fitted on all train
+sequences (the one that is scored), as a model picks its checkpoint on them.
+
     python benchmarks/difficulty.py [--root DIR | --builtin sim-default | --sequences 16 --duration 30 --seed 0]
-        [--static-threshold]
+        [--static-threshold] [--val-sequences sequence_17,sequence_18]
 """
 
 from __future__ import annotations
@@ -86,12 +93,23 @@ def split_windows(root: Path, category: str):
         yield from iter_windows(root, name, window_ms=500)
 
 
-def load_split(root: Path, category: str, radius: float, with_sequence: bool = False):
-    """Features and classes of every detection of the sequences of ``category``:
-    ``(point, neighbourhood, class)``, plus with ``with_sequence`` the index (in
-    ``RadarScenesRoot(root).sequences(category)`` order) of each detection's sequence."""
+def split_names(root: Path, category: str, exclude=(), only=None) -> list[str]:
+    """The sequences of ``category`` in ``RadarScenesRoot`` order, without ``exclude``, or
+    only those in ``only``; an ``only`` / ``exclude`` name not in the category is an error."""
+    names = RadarScenesRoot(root).sequences(category)
+    for given in (exclude, only or ()):
+        missing = [n for n in given if n not in names]
+        if missing:
+            raise ValueError(f"{root}: sequence '{missing[0]}' is not a '{category}' sequence; check --val-sequences")
+    return [n for n in names if n not in set(exclude) and (only is None or n in set(only))]
+
+
+def load_split(root: Path, category: str, radius: float, with_sequence: bool = False, exclude=(), only=None):
+    """Features and classes of every detection of the sequences of ``category`` (less
+    ``exclude``, or only ``only``, :func:`split_names`): ``(point, neighbourhood, class)``,
+    plus with ``with_sequence`` the index (in that order) of each detection's sequence."""
     pts, nbs, ys, seqs = [], [], [], []
-    for k, name in enumerate(RadarScenesRoot(root).sequences(category)):
+    for k, name in enumerate(split_names(root, category, exclude, only)):
         for w in iter_windows(root, name, window_ms=500):
             p, nb = window_features(w.fields, radius)
             pts.append(p), nbs.append(nb), ys.append(w.fields["class_id"])
@@ -216,27 +234,58 @@ def format_matrix(cm: np.ndarray, short: tuple[str, ...] = SHORT_NAMES) -> str:
     return "\n".join(lines)
 
 
+def validated_operating_point(clf, xval, yval, xva, yva, val_names) -> dict:
+    """Choose the STATIC threshold of ``clf`` (fitted on all train sequences) on the models'
+    validation sequences ``xval, yval``; score it on the test (``"validation"``) sequences."""
+    t, table = choose_static_threshold(clf.predict_proba(xval), clf.classes_, yval)
+    proba = clf.predict_proba(xva)
+    return {
+        "held_out_sequences": list(val_names),
+        "held_out_class_counts": np.bincount(yval, minlength=6).tolist(),
+        "fit_class_counts": None,
+        "selection": table,
+        "chosen_t": t,
+        "argmax": _scores(yva, static_decision(proba, clf.classes_, None)),
+        "chosen": _scores(yva, static_decision(proba, clf.classes_, t)),
+    }
+
+
 def run(
-    root: Path, radius: float = 1.5, seed: int = 0, max_train_per_class: int = 40_000, static_threshold: bool = False
+    root: Path,
+    radius: float = 1.5,
+    seed: int = 0,
+    max_train_per_class: int = 40_000,
+    static_threshold: bool = False,
+    val_sequences=(),
 ) -> dict:
     """Both baselines on ``root``; returns F1-macro, per-class F1, confusion matrices, counts.
 
-    ``static_threshold``: also each baseline's :func:`static_operating_point` (key
-    ``"static_operating_point"``; its argmax scores are the baseline's own)."""
-    ptr, ntr, ytr, seq = load_split(root, "train", radius, with_sequence=True)
+    ``static_threshold``: also each baseline's operating point (key
+    ``"static_operating_point"``; its argmax scores are the baseline's own): chosen on
+    ``val_sequences`` when given (:func:`validated_operating_point`; they are then not
+    trained on), else on held-out train sequences (:func:`static_operating_point`)."""
+    val_sequences = list(val_sequences or ())
+    ptr, ntr, ytr, seq = load_split(root, "train", radius, with_sequence=True, exclude=val_sequences)
     pva, nva, yva = load_split(root, "validation", radius)
+    if val_sequences:
+        pvl, nvl, yvl = load_split(root, "train", radius, only=val_sequences)
     if ytr.size == 0 or yva.size == 0:
         raise ValueError(f"{root}: needs detections in both 'train' and 'validation' sequences")
     res = {
         "n_train": int(ytr.size),
         "n_validation": int(yva.size),
         "class_share_validation": (np.bincount(yva, minlength=6) / yva.size).tolist(),
+        "train_sequences": split_names(root, "train", exclude=val_sequences),
+        "val_sequences": val_sequences,
     }
     for key, xtr, xva in (("point", ptr, pva), ("neighbourhood", np.hstack([ptr, ntr]), np.hstack([pva, nva]))):
         clf = fit_classifier(xtr, ytr, seed, max_train_per_class)
         f1, per, cm = score(yva, clf.predict(xva))
         res[key] = {"f1_macro": f1, "f1_per_class": per, "confusion": cm.tolist()}
-        if static_threshold:
+        if static_threshold and val_sequences:
+            xval = pvl if key == "point" else np.hstack([pvl, nvl])
+            res[key]["static_operating_point"] = validated_operating_point(clf, xval, yvl, xva, yva, val_sequences)
+        elif static_threshold:
             res[key]["static_operating_point"] = static_operating_point(
                 xtr, ytr, seq, xva, yva, seed, max_train_per_class, clf_all=clf
             )
@@ -260,8 +309,18 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="also choose the STATIC threshold on held-out train sequences and score it (one more fit per baseline)",
     )
+    ap.add_argument(
+        "--val-sequences",
+        help="comma-separated train sequences left out of training and used to choose the STATIC threshold "
+        "(default with --builtin: the built-in dataset's validation drives)",
+    )
     ap.add_argument("--json", type=Path, help="also write the numbers to this file")
     args = ap.parse_args(argv)
+    val_sequences = [v for v in (args.val_sequences or "").split(",") if v]
+    if args.val_sequences is None and args.builtin and args.root is None:
+        from radar_pyg.data.builtin import BUILTIN
+
+        val_sequences = BUILTIN[args.builtin].val_names
     t0 = time.time()
     with tempfile.TemporaryDirectory() as tmp:
         root = args.root
@@ -276,9 +335,10 @@ def main(argv: list[str] | None = None) -> int:
                 Path(tmp) / "sim", args.sequences, args.duration, args.seed, workers=args.workers, progress=False
             )
         t_sim = time.time() - t0
-        res = run(root, args.radius, args.seed, static_threshold=args.static_threshold)
+        res = run(root, args.radius, args.seed, static_threshold=args.static_threshold, val_sequences=val_sequences)
     res["seconds"] = {"simulate": round(t_sim, 1), "total": round(time.time() - t0, 1)}
     print(
+        f"train sequences {res['train_sequences']}, not trained on (val) {res['val_sequences']}; "
         f"train {res['n_train']} / validation {res['n_validation']} detections; "
         f"validation class shares % {[round(100 * s, 2) for s in res['class_share_validation']]}"
     )
@@ -295,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         print(
             f"\n({key}) STATIC operating point chosen on held-out train sequences {op['held_out_sequences']} "
-            f"(class counts {op['held_out_class_counts']}; fit on the rest, counts {op['fit_class_counts']}): "
+            f"(class counts {op['held_out_class_counts']}; fit counts {op['fit_class_counts'] or 'all train'}): "
             + ", ".join(f"{'argmax' if r['t'] is None else r['t']} {r['f1_macro']:.3f}" for r in op["selection"])
             + f" -> t = {'argmax' if op['chosen_t'] is None else op['chosen_t']}"
         )

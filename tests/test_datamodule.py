@@ -110,6 +110,39 @@ def test_folds_partition_the_train_sequences():
     assert [split_sequences(CATS, fold=i, num_folds=4, seed=3) for i in range(4)] == folds
 
 
+def test_named_val_sequences_are_the_val_split():
+    split = split_sequences(CATS, val_fraction=0.3, seed=0, val_sequences=["s7", "s2", "s7"])
+    assert split["val"] == ["s2", "s7"] and split["test"] == ["v1", "v2"]
+    assert split["train"] == [f"s{i}" for i in range(10) if i not in (2, 7)]
+    with pytest.raises(ValueError, match="val_sequences: 'v1' is not a 'train' sequence"):
+        split_sequences(CATS, val_sequences=["v1"])
+    with pytest.raises(ValueError, match="val_sequences: 'nope'"):
+        split_sequences(CATS, val_sequences=["s1", "nope"])
+    with pytest.raises(ValueError, match="leave at least one"):
+        split_sequences(CATS, val_sequences=[f"s{i}" for i in range(10)])
+    with pytest.raises(ValueError, match="either val_sequences or fold"):
+        split_sequences(CATS, fold=0, val_sequences=["s1"])
+
+
+def test_builtin_validation_drives_extend_the_dataset_without_changing_it():
+    from radar_pyg.data.builtin import BUILTIN, SimSpec, spec_key
+    from radar_pyg.sim.dataset import split_categories
+
+    spec = BUILTIN["sim-default"]
+    assert spec.val_names == ["sequence_17", "sequence_18", "sequence_19", "sequence_20"]
+    # the 16 drives keep their categories (12 train, 4 test), the 4 validation drives are "train"
+    assert spec.categories == split_categories(16, 0.25) + ["train"] * 4
+    # a spec without validation drives keeps the key it had before the field existed
+    assert spec_key(SimSpec(16, 30.0, 0)) != spec_key(SimSpec(16, 30.0, 0, val_sequences=4))
+    assert SimSpec(16, 30.0, 0).val_names == [] and BUILTIN["sim-tiny"].val_names == []
+    dm = RadarDataModule(num_workers=0)  # the built-in default: validation drives, nothing simulated yet
+    assert dm.val_sequences == spec.val_names
+    assert RadarDataModule(num_workers=0, fold=1).val_sequences is None  # folds cut the train drives
+    assert RadarDataModule(num_workers=0, val_sequences=["sequence_1"]).val_sequences == ["sequence_1"]
+    with pytest.raises(ValueError, match="either val_sequences or fold"):
+        RadarDataModule(num_workers=0, fold=1, val_sequences=["sequence_1"])
+
+
 @pytest.mark.parametrize(
     "kw, match",
     [
@@ -232,6 +265,14 @@ def test_no_root_uses_the_builtin_simulated_data(tmp_path, monkeypatch):
     assert dm.splits["test"] == [n for n, c in cats.items() if c == "validation"] != []
     batch = next(iter(dm.test_dataloader()))
     assert batch.x.shape == (2 * 256, 5)
+    assert dm.val_sequences is None  # sim-tiny has no validation drives: val_fraction splits
+
+
+def test_named_val_sequences_reach_the_datamodule(root, cache):
+    train = [n for n in make_dm(root, cache).splits["train"]]
+    dm = make_dm(root, cache, val_sequences=[train[0]])
+    assert dm.splits["val"] == [train[0]] and train[0] not in dm.splits["train"]
+    assert len(dm.subsets["val"]) > 0
 
 
 def test_window_ms_and_stride_ms_reach_the_dataset(root, cache):

@@ -325,3 +325,12 @@ def test_resolve_root_never_replaces_a_given_path(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(DatasetFormatError, match="not a RadarScenes root"):
         resolve_root(tmp_path / "empty")
+
+
+def test_explicit_categories_are_checked(tmp_path):
+    from radar_pyg.sim import simulate_radarscenes
+
+    with pytest.raises(ValueError, match="categories: need 2 entries"):
+        simulate_radarscenes(tmp_path / "a", 2, 1.0, categories=["train"], progress=False)
+    with pytest.raises(ValueError, match="each 'train' or 'validation'"):
+        simulate_radarscenes(tmp_path / "b", 2, 1.0, categories=["train", "test"], progress=False)

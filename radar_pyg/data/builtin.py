@@ -24,21 +24,41 @@ from radar_pyg.io.errors import DatasetFormatError
 @dataclass(frozen=True)
 class SimSpec:
     """A simulated dataset: ``sequences`` drives of ``duration`` s from ``seed``, with a
-    share ``validation_fraction`` of the sequences in category "validation"."""
+    share ``validation_fraction`` of them in category "validation" (the test split), then
+    ``val_sequences`` more drives of category "train" that are the dataset's **model
+    validation split** (:attr:`val_names`; what :class:`~radar_pyg.data.RadarDataModule`
+    validates on by default, and where ``benchmarks/difficulty.py`` chooses its operating
+    point). Sequence i is drawn from seed ``(seed, i - 1)`` whatever the count, so adding
+    validation drives leaves the first ``sequences`` drives byte-identical."""
 
     sequences: int
     duration: float
     seed: int = 0
     validation_fraction: float = 0.25
+    val_sequences: int = 0
+
+    @property
+    def categories(self) -> list[str]:
+        """Official category of each of the ``sequences + val_sequences`` drives, in order."""
+        from radar_pyg.sim.dataset import split_categories
+
+        return split_categories(self.sequences, self.validation_fraction) + ["train"] * self.val_sequences
+
+    @property
+    def val_names(self) -> list[str]:
+        """Names of the validation drives (``sequence_<sequences + 1>`` on); empty when none."""
+        return [f"sequence_{self.sequences + 1 + i}" for i in range(self.val_sequences)]
 
 
 BUILTIN: dict[str, SimSpec] = {
-    "sim-default": SimSpec(sequences=16, duration=30.0, seed=0),
+    "sim-default": SimSpec(sequences=16, duration=30.0, seed=0, val_sequences=4),
     "sim-small": SimSpec(sequences=4, duration=15.0, seed=0),
     "sim-tiny": SimSpec(sequences=2, duration=4.0, seed=0, validation_fraction=0.5),
 }
-"""Named built-in datasets. sim-default: 16 x 30 s (about 960 windows of 500 ms, 4
-validation sequences), sized so DGCNN trains in minutes on a 2-core CPU; sim-tiny: tests."""
+"""Named built-in datasets. sim-default: 16 x 30 s (about 960 windows of 500 ms: 12 train,
+4 test sequences in category "validation") plus 4 x 30 s that validate the model
+(sequence_17 ... sequence_20, category "train"; docs/learning.md, "A validation split that
+can choose a checkpoint"), sized so DGCNN trains in minutes on a 2-core CPU; sim-tiny: tests."""
 
 CACHE_ENV = "RADAR_PYG_CACHE"
 """Environment variable overriding the cache folder (default ``~/.cache/radar_pyg``)."""
@@ -58,9 +78,12 @@ def spec_key(spec: SimSpec) -> str:
     from radar_pyg.sim import SIMULATOR_VERSION, SimConfig
     from radar_pyg.sim.config import ACTOR_CLASSES, MATERIALS
 
+    spec_dict = asdict(spec)
+    if not spec_dict["val_sequences"]:  # keeps the keys of specs from before the field existed
+        del spec_dict["val_sequences"]
     payload = json.dumps(
         {
-            "spec": asdict(spec),
+            "spec": spec_dict,
             "simulator": SIMULATOR_VERSION,
             "config": SimConfig().as_dict(),
             "materials": [repr(m) for m in MATERIALS],
@@ -94,10 +117,10 @@ def builtin_root(name: str = "sim-default", cache_dir: str | os.PathLike | None 
     with atomic_dir(final, keep_existing=lambda p: (p / "data" / "sequences.json").is_file()) as tmp:
         simulate_radarscenes(
             tmp,
-            spec.sequences,
+            spec.sequences + spec.val_sequences,
             spec.duration,
             spec.seed,
-            validation_fraction=spec.validation_fraction,
+            categories=spec.categories,
             progress=progress,
         )
     return final

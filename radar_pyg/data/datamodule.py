@@ -6,10 +6,13 @@ copies; a window-level split leaks):
 * **test** = the official ``"validation"`` sequences of ``data/sequences.json`` (RadarScenes
   has no test category; the file's ``category`` is read, never hard-coded);
 * **train / val** = the official ``"train"`` sequences, split by :func:`split_sequences`:
-  without ``fold``, val is a deterministic seeded subset of ``round(val_fraction * n)``
-  train sequences (at least 1 when ``val_fraction > 0``, at most ``n - 1``); with
-  ``fold=i`` of ``num_folds=k``, the train sequences are permuted by ``seed`` and cut into
-  k near-equal folds (k-fold cross-validation by sequence); fold i is val, the rest train.
+  with ``val_sequences`` (or, by default, the built-in dataset's own validation drives,
+  :attr:`radar_pyg.data.builtin.SimSpec.val_names`, when ``root`` is None and ``fold``
+  is not given), val is exactly those; otherwise, without ``fold``, val is a deterministic
+  seeded subset of ``round(val_fraction * n)`` train sequences (at least 1 when
+  ``val_fraction > 0``, at most ``n - 1``); with ``fold=i`` of ``num_folds=k``, the train
+  sequences are permuted by ``seed`` and cut into k near-equal folds (k-fold
+  cross-validation by sequence); fold i is val, the rest train.
 * **predict** = the test sequences.
 
 Per window (``radar_pyg.transforms``):
@@ -97,6 +100,10 @@ class RadarDataModule(LightningDataModule):
             torch thread each; distributed val/test/predict: :class:`EvalDistributedSampler`).
         val_fraction, fold, num_folds, seed: the split (:func:`split_sequences`); ``seed``
             also seeds the evaluation FixedPoints.
+        val_sequences: names of ``"train"`` sequences to validate on (then ``val_fraction``
+            is not used). ``None``: the built-in dataset's validation drives when ``root``
+            is None, ``fold`` is None and the spec has them (sim-default: sequence_17 ...
+            sequence_20), else ``val_fraction``.
         augment: the thesis augmentation on train batches.
         train_selection, eval_selection: FixedPoints mode (``"label"``, ``"proxy"``,
             ``"random"``) for train and for val/test/predict (keep eval label-free).
@@ -125,6 +132,7 @@ class RadarDataModule(LightningDataModule):
         fold: int | None = None,
         num_folds: int = 5,
         seed: int = 0,
+        val_sequences: list[str] | None = None,
         augment: bool = True,
         train_selection: str = "label",
         eval_selection: str = "proxy",
@@ -159,6 +167,11 @@ class RadarDataModule(LightningDataModule):
         self.standardize, self.radius, self.sigma, self.gft_method = standardize, radius, sigma, gft_method
         self.batch_size, self.num_workers = batch_size, num_workers
         self.val_fraction, self.fold, self.num_folds, self.seed = val_fraction, fold, num_folds, seed
+        if val_sequences is None and root is None and fold is None and BUILTIN[builtin].val_names:
+            val_sequences = BUILTIN[builtin].val_names
+        if val_sequences is not None and fold is not None:
+            raise ValueError("RadarDataModule: give either val_sequences or fold, not both")
+        self.val_sequences = None if val_sequences is None else [str(v) for v in val_sequences]
         self.augment, self.train_selection, self.eval_selection = augment, train_selection, eval_selection
         self.cache_dir, self.process_workers = cache_dir, process_workers
         self.splits: dict[str, list[str]] | None = None
@@ -253,7 +266,9 @@ class RadarDataModule(LightningDataModule):
             self.dataset = self._open()
         ds = self.dataset
         categories = {name: ds.radarscenes.category(name) for name in ds.sequence_names}
-        self.splits = split_sequences(categories, self.val_fraction, self.fold, self.num_folds, self.seed)
+        self.splits = split_sequences(
+            categories, self.val_fraction, self.fold, self.num_folds, self.seed, val_sequences=self.val_sequences
+        )
         train = self.splits["train"]
         self.class_counts = ds.class_counts(train)
         if int(self.class_counts.sum()) == 0:

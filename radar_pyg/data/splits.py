@@ -3,9 +3,10 @@
 
 * **test** = the official ``"validation"`` sequences (:data:`TEST_CATEGORY`; RadarScenes
   has no test category);
-* **train / val** = the official ``"train"`` sequences (:data:`TRAIN_CATEGORY`): a seeded
-  subset of ``round(val_fraction * n)`` of them is val, or with ``fold=i`` of
-  ``num_folds=k`` fold i of a seeded k-fold cut (:func:`split_sequences`).
+* **train / val** = the official ``"train"`` sequences (:data:`TRAIN_CATEGORY`): the named
+  ``val_sequences`` are val, else a seeded subset of ``round(val_fraction * n)`` of them,
+  or with ``fold=i`` of ``num_folds=k`` fold i of a seeded k-fold cut
+  (:func:`split_sequences`).
 
 Used by :class:`~radar_pyg.data.datamodule.RadarDataModule` (which reads the categories
 from ``data/sequences.json``); pure, no files.
@@ -14,7 +15,7 @@ from ``data/sequences.json``); pure, no files.
 from __future__ import annotations
 
 import re
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -27,13 +28,20 @@ def _natural_key(name: str):
 
 
 def split_sequences(
-    categories: Mapping[str, str], val_fraction: float = 0.1, fold: int | None = None, num_folds: int = 5, seed: int = 0
+    categories: Mapping[str, str],
+    val_fraction: float = 0.1,
+    fold: int | None = None,
+    num_folds: int = 5,
+    seed: int = 0,
+    val_sequences: Sequence[str] | None = None,
 ) -> dict[str, list[str]]:
     """``{"train", "val", "test"}`` lists of sequence names (see the module docstring).
 
     ``categories``: sequence name -> official category (``"train"`` / ``"validation"``;
     others are an error). Deterministic given the arguments: names are sorted naturally,
     then permuted with ``numpy.random.default_rng(seed)``; each list is returned sorted.
+    ``val_sequences``: explicit val sequences (each a ``"train"`` sequence, at least one
+    left to train on); ``val_fraction`` is then not used, and ``fold`` must be None.
     """
     bad = {n: c for n, c in categories.items() if c not in (TRAIN_CATEGORY, TEST_CATEGORY)}
     if bad:
@@ -47,7 +55,19 @@ def split_sequences(
     if not pool:
         raise ValueError(f"sequences.json: no '{TRAIN_CATEGORY}' sequence; training needs at least one")
     order = [pool[i] for i in np.random.default_rng(seed).permutation(len(pool))]
-    if fold is None:
+    if val_sequences is not None:
+        if fold is not None:
+            raise ValueError("val_sequences: give either val_sequences or fold, not both")
+        val = list(dict.fromkeys(val_sequences))
+        unknown = [n for n in val if n not in set(pool)]
+        if unknown:
+            raise ValueError(
+                f"val_sequences: '{unknown[0]}' is not a '{TRAIN_CATEGORY}' sequence of sequences.json; "
+                f"choose among {pool[:8]}{'...' if len(pool) > 8 else ''}"
+            )
+        if len(val) >= len(pool):
+            raise ValueError(f"val_sequences: all {len(pool)} train sequences are val; leave at least one to train on")
+    elif fold is None:
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction: must be in [0, 1), got {val_fraction!r}")
         n_val = int(round(val_fraction * len(pool)))

@@ -47,6 +47,7 @@ def simulate_radarscenes(
     config: SimConfig | None = None,
     progress: bool = True,
     overwrite: bool = False,
+    categories: list[str] | None = None,
 ) -> Path:
     """Simulate ``sequences`` drives of ``duration`` s each and write them under ``out``.
 
@@ -56,7 +57,9 @@ def simulate_radarscenes(
     Sequence ``i`` (1-based name) is drawn from seed ``(seed, i - 1)``, so the bytes do not
     depend on ``workers`` (processes used in parallel). Shows a tqdm bar when ``progress``.
     A folder whose ``data/`` is not empty (e.g. a real dataset) is refused unless
-    ``overwrite``. Returns ``out``.
+    ``overwrite``. ``categories``: the category of each sequence, in order (``"train"`` /
+    ``"validation"``), instead of :func:`split_categories` (``validation_fraction`` is
+    then not used). Returns ``out``.
     """
     from ..io.radarscenes_writer import write_sensors_json, write_sequences_json
 
@@ -74,7 +77,12 @@ def simulate_radarscenes(
             "choose an empty folder or pass overwrite=True (--overwrite)"
         )
     root.mkdir(parents=True, exist_ok=True)
-    cats = split_categories(sequences, validation_fraction)
+    if categories is None:
+        cats = split_categories(sequences, validation_fraction)
+    else:
+        cats = list(categories)
+        if len(cats) != sequences or any(c not in ("train", "validation") for c in cats):
+            raise ValueError(f"categories: need {sequences} entries, each 'train' or 'validation'; got {cats!r}")
     names = [f"sequence_{i + 1}" for i in range(sequences)]
     jobs = [(str(root), names[i], cats[i], seed, i, float(duration), cfg) for i in range(sequences)]
     bar = None
