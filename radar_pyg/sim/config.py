@@ -131,7 +131,11 @@ class SimConfig:
             ("odometry_rate", self.odometry_rate >= 10, "give at least 10 Hz"),
             ("chunk_seconds", self.chunk_seconds > 0, "give a positive number of seconds"),
             ("traffic_scale", self.traffic_scale >= 0 and self.vru_scale >= 0, "scales must be >= 0"),
-            ("mountings", len(self.mountings) == 4, "give the 4 RadarScenes sensors (x, y, yaw)"),
+            (
+                "mountings",
+                len(self.mountings) >= 1 and all(len(m) == 3 for m in self.mountings),
+                "give one (x, y, yaw) per sensor (RadarScenes: 4, nuScenes: 5)",
+            ),
         ]
         for name, ok, fix in checks:
             if not ok:

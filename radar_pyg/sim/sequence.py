@@ -83,16 +83,45 @@ def sequence_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
-def simulate_sequence(
+@dataclass
+class Drive:
+    """One simulated drive before it is written in a format: everything a writer needs.
+
+    ``ego``, ``world``, ``actors``: the scene; ``track_ids``: one uuid (``S36``) per actor;
+    ``tau`` (s from the start) and ``sensor`` (index into ``cfg.mountings``): the scan
+    schedule; ``t0_us``: the timestamp (µs) of time 0; ``data``: per-detection arrays
+    (``k`` scan index, ``range_sc``, ``azimuth_sc``, ``rcs``, ``vr``, ``vr_compensated``,
+    ``x_cc``, ``y_cc``, ``x_seq``, ``y_seq``, ``label`` RadarScenes label, ``track`` actor
+    index or -1), in generation order; ``rng``: the generator, to be drawn on further by the
+    writer of one format only (RadarScenes: the detection order and uuids).
+    """
+
+    rng: np.random.Generator
+    scenario: str
+    ego: object
+    world: object
+    actors: object
+    track_ids: np.ndarray
+    tau: np.ndarray
+    sensor: np.ndarray
+    t0_us: int
+    data: dict
+
+
+def simulate_drive(
     seed: int,
     index: int,
     duration: float,
     cfg: SimConfig | None = None,
     progress: Callable[[float], None] | None = None,
-) -> SequenceResult:
-    """Simulate sequence ``index`` of a dataset with ``seed`` for ``duration`` seconds.
+    fill_empty_scans: bool = True,
+) -> Drive:
+    """Simulate the drive ``index`` of a dataset with ``seed`` for ``duration`` seconds.
 
-    ``progress(seconds)`` is called after each chunk of simulated time.
+    ``progress(seconds)`` is called after each chunk of simulated time. With
+    ``fill_empty_scans`` a scan without any detection gets one false alarm at half range
+    on boresight with zero Doppler (RadarScenes keys a scan by its detections' timestamp,
+    so it must hold one); nuScenes writes an empty sweep instead.
     """
     cfg = SimConfig() if cfg is None else cfg
     if not duration > 0:
@@ -133,11 +162,9 @@ def simulate_sequence(
             _simulate_chunk(rng, ego, world, actors, tau[lo:hi], sensor[lo:hi], lo, cfg, cols)
         if progress is not None:
             progress(float(min(edges[c + 1], duration) - edges[c]))
-    data = {f: np.concatenate(v) for f, v in cols.items()}
-    # every scan must hold a detection (a scan is keyed by its detections' timestamp):
-    # an empty one gets a single false alarm at half range on boresight, zero Doppler
+    data = {f: np.concatenate(v) if v else np.zeros(0) for f, v in cols.items()}
     missing = np.setdiff1d(np.arange(tau.size), data["k"])
-    if missing.size:
+    if fill_empty_scans and missing.size:
         pose = sensor_poses(ego, tau[missing], sensor[missing], cfg)
         m = missing.size
         vr = -pose["svx"] * np.cos(pose["syaw"]) - pose["svy"] * np.sin(pose["syaw"])
@@ -154,25 +181,43 @@ def simulate_sequence(
         f["k"] = missing
         f["label"], f["track"] = np.full(m, STATIC_LABEL), np.full(m, -1)
         data = {key: np.concatenate([data[key], f[key]]) for key in data}
+    return Drive(rng, sc.env, ego, world, actors, track_ids, tau, sensor, t0_us, data)
+
+
+def simulate_sequence(
+    seed: int,
+    index: int,
+    duration: float,
+    cfg: SimConfig | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SequenceResult:
+    """Simulate sequence ``index`` of a dataset with ``seed`` for ``duration`` seconds
+    (:func:`simulate_drive`), as RadarScenes arrays.
+
+    ``progress(seconds)`` is called after each chunk of simulated time.
+    """
+    cfg = SimConfig() if cfg is None else cfg
+    d = simulate_drive(seed, index, duration, cfg, progress)
+    rng, data, tau, sensor, t0_us, ego = d.rng, d.data, d.tau, d.sensor, d.t0_us, d.ego
     n = data["k"].size
     order = np.argsort(data["k"] + 0.5 * rng.random(n), kind="stable")  # scan order, shuffled inside a scan
     radar = np.zeros(n, dtype=_radar_dtype())
-    k = data["k"][order]
+    k = data["k"][order].astype(np.int64)
     radar["timestamp"] = (t0_us + np.round(tau[k] * 1e6).astype(np.int64)).astype(np.uint64)
     radar["sensor_id"] = sensor[k] + 1
     for f in ("range_sc", "azimuth_sc", "rcs", "vr", "vr_compensated", "x_cc", "y_cc", "x_seq", "y_seq"):
         radar[f] = data[f][order]
     radar["uuid"] = random_uuids(rng, n)
-    tr = data["track"][order]
+    tr = data["track"][order].astype(np.int64)
     ids = np.full(n, b"", dtype="S36")
-    ids[tr >= 0] = track_ids[tr[tr >= 0]]
+    ids[tr >= 0] = d.track_ids[tr[tr >= 0]]
     radar["track_id"] = ids
     radar["label_id"] = data["label"][order]
     odo = np.zeros(ego.t.size, dtype=_odometry_dtype())
     odo["timestamp"] = (t0_us + np.round(ego.t * 1e6).astype(np.int64)).astype(np.uint64)
     for f, v in ego.odometry_table().items():
         odo[f] = v
-    return SequenceResult(radar, odo, sc.env, len(actors))
+    return SequenceResult(radar, odo, d.scenario, len(d.actors))
 
 
 def _simulate_chunk(rng, ego, world, actors, tau, sensor, k_offset: int, cfg: SimConfig, cols: dict) -> None:

@@ -58,6 +58,7 @@ class PrimitiveBuilder:
         self.std = object_rcs_std
         self.parts: list[tuple] = []
         self.n_objects = 0
+        self.parked: list[tuple[float, float, float, float, float, int]] = []
 
     def _new_object(self) -> tuple[int, float]:
         oid = self.n_objects
@@ -234,6 +235,9 @@ class StaticWorld:
     half_extent: np.ndarray = field(repr=False)
     intersections: list[tuple[float, int]]
     n_objects: int
+    parked: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)), repr=False)
+    """One row per parked vehicle: centre x, y (m), heading (rad), length, width (m) and
+    material id (annotated as boxes by formats that annotate parked cars: nuScenes)."""
 
 
 def _stations(rng: np.random.Generator, s0: float, s1: float, length: tuple[float, float], gap: tuple[float, float]):
@@ -342,7 +346,8 @@ def build_world(rng: np.random.Generator, road: Path, sc: Scenario, cfg: C.SimCo
     cx = np.where(prims.radius > 0, prims.ax, 0.5 * (prims.ax + prims.bx))
     cy = np.where(prims.radius > 0, prims.ay, 0.5 * (prims.ay + prims.by))
     half = np.where(prims.radius > 0, prims.radius, 0.5 * np.hypot(prims.bx - prims.ax, prims.by - prims.ay))
-    return StaticWorld(prims, cx, cy, half, inter, pb.n_objects)
+    parked = np.array(pb.parked, dtype=float).reshape(-1, 6)
+    return StaticWorld(prims, cx, cy, half, inter, pb.n_objects, parked)
 
 
 def _box(pb: PrimitiveBuilder, road: Path, s: float, d: float, length: float, width: float, material: int) -> None:
@@ -351,6 +356,7 @@ def _box(pb: PrimitiveBuilder, road: Path, s: float, d: float, length: float, wi
     h = float(h[0]) + (np.pi if pb.rng.random() < 0.5 else 0.0)
     cx, cy = box_corners(float(x[0]), float(y[0]), h, length, width)
     pb.polyline(cx, cy, material, two_sided=False, closed=True)
+    pb.parked.append((float(x[0]), float(y[0]), h, length, width, material))
 
 
 def box_corners(x, y, heading, length, width):
