@@ -3,6 +3,8 @@
 * ``radarscenes_dataset(categories=None, **kwargs)``: a hand-made dataset of
   :func:`fixtures_radarscenes.write_fixture_dataset` (``kwargs`` go to ``make_sequence``).
 * ``simulated_dataset(sequences, duration, seed)``: a dataset written by the simulator.
+* ``simulated_nuscenes(scenes, duration, seed)``: a nuScenes dataroot (v1.0-mini) written by
+  the simulator.
 * ``tiny`` (per module): the CLI tests' fixture dataset, cache and tiny config
   (:func:`fixtures_cli.write_tiny`); ``cli_env``: one torch thread and no inherited run
   folder, for tests that run the CLI in-process.
@@ -54,6 +56,20 @@ def simulated_dataset(tmp_path_factory):
         "simulated",
         lambda base, sequences, duration, seed: simulate_radarscenes(
             base / "root", sequences, duration, seed, progress=False
+        ),
+    )
+
+
+@pytest.fixture(scope="session")
+def simulated_nuscenes(tmp_path_factory):
+    """Factory ``(scenes, duration, seed) -> dataroot`` of shared simulated nuScenes dataroots."""
+    from radar_pyg.sim.dataset import simulate_nuscenes
+
+    return _memoized(
+        tmp_path_factory,
+        "nuscenes",
+        lambda base, scenes, duration, seed: simulate_nuscenes(
+            base / "nuscenes", scenes, seed, duration=duration, progress=False
         ),
     )
 

@@ -67,6 +67,10 @@ def simulate_radarscenes(
     check_bool(progress, "progress")
     check_bool(overwrite, "overwrite")
     cfg = SimConfig() if config is None else config
+    if len(cfg.mountings) != 4:
+        raise ValueError(
+            f"config.mountings: {len(cfg.mountings)} sensors, RadarScenes has 4; give 4 (x, y, yaw) mountings"
+        )
     root = Path(out)
     if not overwrite and (root / "data").is_dir() and any((root / "data").iterdir()):
         raise ValueError(
@@ -99,3 +103,98 @@ def simulate_radarscenes(
     write_sequences_json(root, dict(zip(names, cats)))
     write_sensors_json(root, {i + 1: {"x": m[0], "y": m[1], "yaw": m[2]} for i, m in enumerate(cfg.mountings)})
     return root
+
+
+def official_scene_names(n: int, version: str = "v1.0-mini", validation_fraction: float = 0.25) -> list[str]:
+    """Names for ``n`` simulated scenes from the devkit's official split lists
+    (``nuscenes.utils.splits``), so that ``create_splits_scenes`` puts them where it puts
+    real scenes: the scenes whose :func:`split_categories` entry is "validation" take the
+    next name of ``mini_val`` (version ``v1.0-mini``) or ``val`` (any other version), the
+    others the next of ``mini_train`` or ``train``. ``ValueError`` when a list runs out
+    (v1.0-mini has 8 + 2 scenes)."""
+    from nuscenes.utils import splits
+
+    n = check_int(n, "scenes", minimum=1)
+    mini = version == "v1.0-mini"
+    lists = {
+        "train": splits.mini_train if mini else splits.train,
+        "validation": splits.mini_val if mini else splits.val,
+    }
+    used = {"train": 0, "validation": 0}
+    out = []
+    for cat in split_categories(n, validation_fraction):
+        if used[cat] >= len(lists[cat]):
+            raise ValueError(
+                f"scenes: {n} scenes need more than the {len(lists[cat])} official '{cat}' names of {version}; "
+                "write fewer scenes or a larger version (--version v1.0-trainval)"
+            )
+        out.append(lists[cat][used[cat]])
+        used[cat] += 1
+    return out
+
+
+def _one_nuscenes(args):
+    from .nuscenes import simulate_nuscenes_scene
+
+    seed, index, duration, cfg = args
+    return simulate_nuscenes_scene(seed, index, duration, cfg)
+
+
+def simulate_nuscenes(
+    out: str | os.PathLike,
+    scenes: int = 4,
+    seed: int = 0,
+    duration: float = 20.0,
+    version: str = "v1.0-mini",
+    validation_fraction: float = 0.25,
+    workers: int = 1,
+    config: SimConfig | None = None,
+    progress: bool = True,
+    overwrite: bool = False,
+) -> Path:
+    """Simulate ``scenes`` drives of ``duration`` s and write them as the nuScenes dataroot
+    ``out`` (:mod:`radar_pyg.sim.nuscenes`, :func:`radar_pyg.io.nuscenes_writer.write_nuscenes`).
+
+    Scene ``i`` is drawn from seed ``(seed, i)`` whatever ``workers``; its name is the
+    ``i``-th of :func:`official_scene_names`. A dataroot whose ``<version>/`` folder is not
+    empty is refused unless ``overwrite``. Returns ``out``.
+    """
+    from ..io.nuscenes_writer import write_nuscenes
+
+    scenes = check_int(scenes, "scenes", minimum=1)
+    duration = check_real(duration, "duration", 1.0, unit="s")
+    seed = check_int(seed, "seed", minimum=0)
+    workers = check_int(workers, "workers", minimum=1)
+    check_bool(progress, "progress")
+    check_bool(overwrite, "overwrite")
+    names = official_scene_names(scenes, version, validation_fraction)
+    root = Path(out)
+    if not overwrite and (root / version).is_dir() and any((root / version).iterdir()):
+        raise ValueError(
+            f"out: {root / version} is not empty (an existing dataroot?); "
+            "choose an empty folder or pass overwrite=True (--overwrite)"
+        )
+    jobs = [(seed, i, float(duration), config) for i in range(scenes)]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=scenes, desc="simulating", unit="scene")
+    records = []
+    try:
+        if workers == 1 or scenes == 1:
+            it = map(_one_nuscenes, jobs)
+        else:
+            ex = ProcessPoolExecutor(max_workers=min(workers, scenes), mp_context=get_context("spawn"))
+            it = ex.map(_one_nuscenes, jobs)
+        for rec in it:
+            records.append(rec)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        if workers > 1 and scenes > 1:
+            ex.shutdown()
+    root.mkdir(parents=True, exist_ok=True)
+    return write_nuscenes(root, list(zip(names, records)), version=version, salt=f"radar_pyg-sim-{seed}")
