@@ -11,17 +11,14 @@ import hashlib
 
 import numpy as np
 import pytest
+from nuscenes.nuscenes import NuScenes
+from nuscenes.utils.data_classes import RadarPointCloud
+from nuscenes.utils.geometry_utils import points_in_box
+from nuscenes.utils.splits import create_splits_scenes
 
-pytest.importorskip("nuscenes")
-
-from nuscenes.nuscenes import NuScenes  # noqa: E402
-from nuscenes.utils.data_classes import RadarPointCloud  # noqa: E402
-from nuscenes.utils.geometry_utils import points_in_box  # noqa: E402
-from nuscenes.utils.splits import create_splits_scenes  # noqa: E402
-
-from radar_pyg.io.nuscenes_pcd import PCD_FIELDS, read_radar_pcd  # noqa: E402
-from radar_pyg.io.nuscenes_writer import NUSCENES_RADAR_CHANNELS, _Tokens  # noqa: E402
-from radar_pyg.sim.nuscenes import simulate_nuscenes_scene  # noqa: E402
+from radar_pyg.io.nuscenes_pcd import PCD_FIELDS, read_radar_pcd
+from radar_pyg.io.nuscenes_writer import NUSCENES_RADAR_CHANNELS, _Tokens
+from radar_pyg.sim.nuscenes import simulate_nuscenes_scene
 
 SEED, N_SCENES, DURATION = 3, 2, 6.0
 ALL = dict(invalid_states=list(range(18)), dynprop_states=list(range(8)), ambig_states=list(range(5)))
