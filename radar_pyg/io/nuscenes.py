@@ -51,7 +51,7 @@ from radar_pyg._validate import check_bool, check_real
 from radar_pyg.classes import IGNORE, NUSCENES_CATEGORIES, NUSCENES_NONE, NUSCENES_THESIS, ClassMapping, get_mapping
 from radar_pyg.io.errors import DatasetFormatError
 from radar_pyg.io.nuscenes_boxes import BoxSet, boxes_at, label_points, quat_to_matrix
-from radar_pyg.io.nuscenes_pcd import FIELD_INDEX, read_radar_pcd
+from radar_pyg.io.nuscenes_pcd import read_radar_records
 from radar_pyg.io.nuscenes_root import NuScenesRoot
 from radar_pyg.io.nuscenes_writer import NUSCENES_RADAR_CHANNELS
 from radar_pyg.io.window import RadarWindow
@@ -218,28 +218,30 @@ def scene_plan(root: NuScenesRoot, scene: str, window_ms: float = 500, reference
     return {"scene": scene, "dataroot": str(root.dataroot), "samples": samples, "instances": tokens, "skipped": skipped}
 
 
+def _state_lut(states) -> np.ndarray:
+    """Boolean table over the 256 values of an int8 state field (``& 0xFF``): kept or not."""
+    lut = np.zeros(256, dtype=bool)
+    lut[np.asarray(states, dtype=np.int64) & 0xFF] = True
+    return lut
+
+
 def window_of_plan(plan: dict, sample: dict, states, lut: np.ndarray, box_scale: float, drop_unmapped: bool):
     """The :class:`RadarWindow` of one planned sample (``None`` when no detection is left)."""
     from pathlib import Path
 
-    inv, dyn, amb = (np.asarray(s, dtype=np.float64) for s in states)
+    inv, dyn, amb = (_state_lut(s) for s in states)
     root = Path(plan["dataroot"])
     cols: dict[str, list] = {k: [] for k in ("p", "vr", "vrc", "vc", "rcs", "time", "sensor", "label", "inst", "uuid")}
     for sw in sample["sweeps"]:
-        pts = read_radar_pcd(root / sw["file"])
-        rows = np.arange(pts.shape[1])
-        keep = (
-            np.isin(pts[FIELD_INDEX["invalid_state"]], inv)
-            & np.isin(pts[FIELD_INDEX["dyn_prop"]], dyn)
-            & np.isin(pts[FIELD_INDEX["ambig_state"]], amb)
-        )
-        pts, rows = pts[:, keep], rows[keep]
+        rec = read_radar_records(root / sw["file"])
+        keep = inv[rec["invalid_state"] & 0xFF] & dyn[rec["dyn_prop"] & 0xFF] & amb[rec["ambig_state"] & 0xFF]
+        rows = np.nonzero(keep)[0]
         if rows.size == 0:
             continue
-        xs = pts[:3]
+        rec = rec[rows]
+        pts = np.stack([rec[f].astype(np.float64) for f in ("x", "y", "z", "vx", "vy", "vx_comp", "vy_comp")])
+        xs, v, vc = pts[:3], pts[3:5], pts[5:7]
         r = np.maximum(np.hypot(xs[0], xs[1]), 1e-9)
-        v = pts[[FIELD_INDEX["vx"], FIELD_INDEX["vy"]]]
-        vc = pts[[FIELD_INDEX["vx_comp"], FIELD_INDEX["vy_comp"]]]
         cols["vr"].append((v[0] * xs[0] + v[1] * xs[1]) / r)
         cols["vrc"].append((vc[0] * xs[0] + vc[1] * xs[1]) / r)
         glob = (sw["R"] @ xs).T + sw["t"]
@@ -250,12 +252,12 @@ def window_of_plan(plan: dict, sample: dict, states, lut: np.ndarray, box_scale:
         label[has], inst[has] = sw["boxes"].label[box[has]], sw["boxes"].instance[box[has]]
         cols["p"].append(glob)
         cols["vc"].append((sample["R"].T @ (sw["R"][:, :2] @ vc)).T[:, :2])
-        cols["rcs"].append(pts[FIELD_INDEX["rcs"]])
+        cols["rcs"].append(rec["rcs"])
         cols["time"].append(np.full(rows.size, (sw["timestamp"] - sample["timestamp"]) * 1e-6))
         cols["sensor"].append(np.full(rows.size, sw["sensor_id"]))
         cols["label"].append(label)
         cols["inst"].append(inst)
-        cols["uuid"].append(np.char.add(sw["token"] + "_", rows.astype(str)))
+        cols["uuid"].append([f"{sw['token']}_{i}" for i in rows.tolist()])
     if not cols["p"]:
         return None
     c = {k: np.concatenate(v) for k, v in cols.items()}
@@ -276,7 +278,7 @@ def window_of_plan(plan: dict, sample: dict, states, lut: np.ndarray, box_scale:
         "label_id": c["label"].astype(np.uint8),
         "class_id": cls.astype(np.int64),
         "track_id": tokens[c["inst"] + 1],
-        "uuid": c["uuid"].astype(str),
+        "uuid": np.asarray(c["uuid"], dtype=str),
         "vx_comp": c["vc"][:, 0].astype(np.float32),
         "vy_comp": c["vc"][:, 1].astype(np.float32),
     }

@@ -49,16 +49,13 @@ class BoxSet:
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices ``[..., 3, 3]`` of quaternions ``[..., 4]`` (w, x, y, z; normalised first)."""
     q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    q = q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    R[..., 2, 0], R[..., 2, 1], R[..., 2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    return R
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, amount: float) -> np.ndarray:
@@ -104,9 +101,8 @@ def label_points(points: np.ndarray, boxes: BoxSet, scale: float, ignore_z: bool
     out = np.full(n, -1, dtype=np.int64)
     if n == 0 or len(boxes) == 0:
         return out
-    R = quat_to_matrix(boxes.quat)  # [B, 3, 3]
     d = points[None, :, :] - boxes.centre[:, None, :]  # [B, N, 3]
-    q = np.einsum("bji,bnj->bni", R, d)  # R^T d
+    q = d @ quat_to_matrix(boxes.quat)  # rows R^T d
     half = 0.5 * scale * boxes.wlh[:, [1, 0, 2]]  # (l, w, h) / 2 along the box's x, y, z
     inside = (np.abs(q[..., 0]) <= half[:, None, 0]) & (np.abs(q[..., 1]) <= half[:, None, 1])
     if not ignore_z:

@@ -53,6 +53,8 @@ _CODES = {"F": {4: "<f4", 8: "<f8"}, "I": {1: "i1", 2: "<i2", 4: "<i4"}, "U": {1
 PCD_DTYPE = np.dtype([(n, _CODES[t][s]) for n, s, t in zip(PCD_FIELDS, PCD_SIZES, PCD_TYPES)])
 """The packed record (43 bytes, no padding)."""
 
+_FLOATS = tuple(f for f, t in zip(PCD_FIELDS, PCD_TYPES) if t == "F")
+
 FIELD_INDEX = {name: i for i, name in enumerate(PCD_FIELDS)}
 """Row of each field in the ``[18, N]`` matrix of :func:`read_radar_pcd`."""
 
@@ -127,7 +129,16 @@ def _header_lines(raw: bytes, path: str) -> tuple[list[str], int]:
 
 
 def read_radar_pcd(path: str | os.PathLike) -> np.ndarray:
-    """The unfiltered points of one radar pcd as the devkit returns them: ``[18, N]`` float64.
+    """The unfiltered points of one radar pcd as the devkit returns them: ``[18, N]`` float64
+    (:func:`read_radar_records` as a matrix)."""
+    rec = read_radar_records(path)
+    if rec.size == 0:
+        return np.zeros((len(PCD_FIELDS), 0))
+    return np.stack([rec[f].astype(np.float64) for f in PCD_FIELDS])
+
+
+def read_radar_records(path: str | os.PathLike) -> np.ndarray:
+    """The unfiltered points of one radar pcd as records of :data:`PCD_DTYPE` (read-only).
 
     Checks what the devkit's parser assumes (and what it leaves to an ``AssertionError`` or
     a ``struct.error``): the 11 header lines, the 18 fields with their sizes and types,
@@ -171,6 +182,6 @@ def read_radar_pcd(path: str | os.PathLike) -> np.ndarray:
             "re-download or re-write the file",
         )
     rec = np.frombuffer(raw, dtype=PCD_DTYPE, count=width, offset=pos)
-    if any(np.isnan(rec[f][0]) for f, t in zip(PCD_FIELDS, PCD_TYPES) if t == "F"):
-        return np.zeros((len(PCD_FIELDS), 0))
-    return np.stack([rec[f].astype(np.float64) for f in PCD_FIELDS])
+    if any(np.isnan(rec[f][0]) for f in _FLOATS):
+        return rec[:0]
+    return rec
