@@ -1,0 +1,90 @@
+"""Speed of reading one nuScenes window (5 radars, 500 ms, boxes): radar_pyg's reader against
+the devkit's own loop on the same samples.
+
+    python benchmarks/nuscenes_read.py [--dataroot DIR --version v1.0-mini] [--repeats 3]
+
+Without ``--dataroot`` it simulates 2 x 20 s scenes into a temporary folder. Measured, per
+window (the best of ``--repeats`` passes over every sample of every scene, one process):
+
+* radar_pyg: ``scene_plan`` (table lookups, boxes interpolated per sweep) plus
+  ``window_of_plan`` (pcd parsing, filters, transforms, labels);
+* devkit: per channel ``RadarPointCloud.from_file_multisweep(nusc, sample, ch, "RADAR_FRONT",
+  nsweeps)`` with the window's sweep count, and per sweep ``get_sample_data`` (boxes
+  interpolated into the sensor frame) and ``points_in_box`` of every box.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import numpy as np
+
+
+def _devkit_window(nusc, sample, nsweeps: dict) -> int:
+    from nuscenes.utils.data_classes import RadarPointCloud
+    from nuscenes.utils.geometry_utils import points_in_box
+
+    n = 0
+    for ch, sd_tok in sample["data"].items():
+        pc, _ = RadarPointCloud.from_file_multisweep(nusc, sample, ch, "RADAR_FRONT", nsweeps[ch], 0.0)
+        n += pc.nbr_points()
+        sd = nusc.get("sample_data", sd_tok)
+        for _ in range(nsweeps[ch]):
+            pts = RadarPointCloud.from_file(nusc.get_sample_data_path(sd["token"])).points
+            _, boxes, _ = nusc.get_sample_data(sd["token"])
+            for b in boxes:
+                points_in_box(b, np.vstack([pts[:2], np.full(pts.shape[1], b.center[2])]), wlh_factor=1.2)
+            if not sd["prev"]:
+                break
+            sd = nusc.get("sample_data", sd["prev"])
+    return n
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dataroot", default=None)
+    ap.add_argument("--version", default="v1.0-mini")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    from radar_pyg.classes import NUSCENES_THESIS
+    from radar_pyg.io.nuscenes import NuScenesRoot, class_lut, filter_states, scene_plan, window_of_plan
+    from radar_pyg.io.nuscenes_writer import NUSCENES_RADAR_CHANNELS
+
+    dataroot = args.dataroot
+    if dataroot is None:
+        from radar_pyg.sim.dataset import simulate_nuscenes
+
+        dataroot = simulate_nuscenes(tempfile.mkdtemp(prefix="nusc-bench-"), 2, 0, progress=False)
+    root = NuScenesRoot(dataroot, args.version)
+    lut, states = class_lut(root, NUSCENES_THESIS), filter_states()
+    ours, dev, n_windows, n_points = [], [], 0, [0, 0]
+    for _ in range(args.repeats):
+        t_ours = t_dev = 0.0
+        n_windows, n_points = 0, [0, 0]
+        for scene in root.scenes():
+            t = time.perf_counter()
+            plan = scene_plan(root, scene)
+            for s in plan["samples"]:
+                w = window_of_plan(plan, s, states, lut, 1.2, True)
+                n_points[0] += 0 if w is None else len(w)
+            t_ours += time.perf_counter() - t
+            for s in plan["samples"]:
+                counts = {
+                    ch: sum(sw["sensor_id"] == i + 1 for sw in s["sweeps"])
+                    for i, ch in enumerate(NUSCENES_RADAR_CHANNELS)
+                }
+                sample = root.nusc.get("sample", s["token"])
+                t = time.perf_counter()
+                n_points[1] += _devkit_window(root.nusc, sample, {c: k for c, k in counts.items() if k})
+                t_dev += time.perf_counter() - t
+            n_windows += len(plan["samples"])
+        ours.append(t_ours / n_windows * 1e3)
+        dev.append(t_dev / n_windows * 1e3)
+    print(f"{n_windows} windows, {n_points[0] / n_windows:.0f} points each (devkit {n_points[1] / n_windows:.0f})")
+    print(f"radar_pyg: {min(ours):.1f} ms per window; devkit loop: {min(dev):.1f} ms per window")
+
+
+if __name__ == "__main__":
+    main()
