@@ -88,15 +88,24 @@ def _process_sequence_unsafe(job: dict) -> dict:
         "moments": {},
     }
     try:
-        for window in iter_windows(
-            job["root"],
-            job["sequence"],
-            window_ms=job["window_ms"],
-            stride_ms=job["stride_ms"],
-            mapping=mapping,
-            odometry=job["odometry"],
-        ):
+        if job.get("format") == "nuscenes":  # a scene plan of radar_pyg.io.nuscenes (no devkit needed here)
+            from radar_pyg.io.nuscenes import iter_plan_windows
+
+            windows = iter_plan_windows(job["plan"], job["states"], job["lut"], job["box_scale"])
+        else:
+            windows = iter_windows(
+                job["root"],
+                job["sequence"],
+                window_ms=job["window_ms"],
+                stride_ms=job["stride_ms"],
+                mapping=mapping,
+                odometry=job["odometry"],
+            )
+        for window in windows:
             data = window_to_data(window)
+            for key in ("vx_comp", "vy_comp"):  # nuScenes' compensated velocity vector (reference ego frame)
+                if key in window.fields:
+                    data[key] = torch.from_numpy(np.ascontiguousarray(window.fields[key], dtype=np.float32))
             if int(data.num_detections) == 0:  # nothing to predict or score
                 meta["skipped_empty"] += 1
                 continue

@@ -56,7 +56,16 @@ from radar_pyg.io.nuscenes_root import NuScenesRoot
 from radar_pyg.io.nuscenes_writer import NUSCENES_RADAR_CHANNELS
 from radar_pyg.io.window import RadarWindow
 
-__all__ = ["NuScenesRoot", "NuScenesFormatWarning", "filter_states", "scene_plan", "iter_windows", "read_window"]
+__all__ = [
+    "NuScenesRoot",
+    "NuScenesFormatWarning",
+    "filter_states",
+    "class_lut",
+    "scene_plan",
+    "iter_plan_windows",
+    "iter_windows",
+    "read_window",
+]
 
 NUSCENES_LABELS = (*NUSCENES_CATEGORIES, NUSCENES_NONE)
 """``label_id`` vocabulary: the 23 categories, then ``"none"`` (in no box)."""
@@ -308,6 +317,14 @@ def iter_windows(
     """The non-empty windows of ``scene``, one per sample in time order (module doc)."""
     root, lut, states = _setup(root, version, mapping, window_ms, box_scale, drop_unmapped, filters)
     plan = scene_plan(root, scene, window_ms, reference_channel)
+    yield from iter_plan_windows(plan, states, lut, box_scale, drop_unmapped, str(root.table_root / "sample.json"))
+
+
+def iter_plan_windows(
+    plan: dict, states, lut: np.ndarray, box_scale: float, drop_unmapped: bool = True, where: str = ""
+) -> Iterator[RadarWindow]:
+    """The non-empty windows of a :func:`scene_plan` (no devkit needed: the job of a
+    processing worker); one :class:`NuScenesFormatWarning` with the counts of skips."""
     empty = 0
     for s in plan["samples"]:
         w = window_of_plan(plan, s, states, lut, box_scale, drop_unmapped)
@@ -317,7 +334,7 @@ def iter_windows(
             yield w
     if plan["skipped"] or empty:
         warnings.warn(
-            f"{root.table_root / 'sample.json'}: scene {scene}: skipped {plan['skipped']} samples without radar "
+            f"{where or plan['dataroot']}: scene {plan['scene']}: skipped {plan['skipped']} samples without radar "
             f"key frames and {empty} windows without detections",
             NuScenesFormatWarning,
             stacklevel=2,

@@ -1,0 +1,183 @@
+"""NuScenesWindows: the windows of a nuScenes dataroot, processed once into the keyed cache
+of :class:`~radar_pyg.data.dataset.RadarScenesWindows` (same layout, atomicity, parallel
+workers, ``meta.json`` class counts and moments; every method of that class works).
+
+``NuScenesWindows(root, version="v1.0-mini", scenes=None, split=None, window_ms=500,
+mapping="nuscenes_thesis", filters="default", box_scale=1.2, reference_channel="RADAR_FRONT",
+pre_transform=None, transform=None, cache_dir=None, num_workers=None, force_reload=False)``:
+one ``Data`` per sample with radar (:mod:`radar_pyg.io.nuscenes`, then ``window_to_data``,
+plus ``vx_comp``/``vy_comp``), scenes in table order (``scenes``: names; ``split``: an
+official split, :func:`radar_pyg.io.nuscenes_root.official_splits`).
+
+The devkit database is loaded once, in the constructor; each scene to process becomes a
+plain-data :func:`~radar_pyg.io.nuscenes.scene_plan`, so worker processes never load the
+tables. Cache folder ``<cache_dir>/<dataroot name>-<version>-<params key>/<scene>-<raw key>``:
+the params key hashes the resolved dataroot, version, window, mapping, filter states, box
+scale, reference channel, ``repr`` and code of ``pre_transform`` and the cache format; the
+*raw key* of a scene hashes size and mtime of the 13 tables (a pcd file replaced in place
+without any table change is not noticed: pass ``force_reload=True``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+from torch_geometric.data import Data, Dataset
+
+import radar_pyg
+from radar_pyg._atomic import atomic_write_bytes, remove_stale_temps
+from radar_pyg._validate import check_int, check_real
+from radar_pyg.classes import ClassMapping, get_mapping
+from radar_pyg.data.cache import (
+    CACHE_FORMAT_VERSION,
+    code_hashes,
+    default_cache_dir,
+    mapping_key,
+    params_hash,
+    read_valid_meta,
+    stable_repr,
+)
+from radar_pyg.data.dataset import RadarScenesWindows
+from radar_pyg.data.processing import run_jobs
+from radar_pyg.io.errors import DatasetFormatError
+
+
+def tables_key(table_root: Path) -> str:
+    """Hash of size and mtime (ns) of the 13 tables of a version folder."""
+    from radar_pyg.io.nuscenes_writer import TABLES
+
+    stats = []
+    for t in TABLES:
+        st = (table_root / f"{t}.json").stat()
+        stats.append([t, st.st_size, st.st_mtime_ns])
+    return params_hash(stats)
+
+
+class NuScenesWindows(RadarScenesWindows):
+    """The windows of a nuScenes dataroot as a cached PyG dataset (see the module docstring).
+
+    Attributes as :class:`RadarScenesWindows` (``sequence_names`` are scene names), plus
+    ``nuscenes`` (the :class:`~radar_pyg.io.nuscenes.NuScenesRoot`).
+    """
+
+    def __init__(
+        self,
+        root: str | os.PathLike,
+        version: str = "v1.0-mini",
+        scenes: Sequence[str] | None = None,
+        split: str | None = None,
+        window_ms: float = 500,
+        mapping: str | ClassMapping = "nuscenes_thesis",
+        filters="default",
+        box_scale: float = 1.2,
+        reference_channel: str = "RADAR_FRONT",
+        pre_transform: Callable[[Data], Data] | None = None,
+        transform: Callable[[Data], Data] | None = None,
+        cache_dir: str | os.PathLike | None = None,
+        num_workers: int | None = None,
+        force_reload: bool = False,
+        log: bool = True,
+    ) -> None:
+        from radar_pyg.io.nuscenes import NuScenesRoot, class_lut, filter_states
+
+        Dataset.__init__(self, None, transform=transform, pre_transform=pre_transform, log=log)
+        self.window_ms = check_real(window_ms, "window_ms", 0, low_open=True, unit="ms")
+        self.stride_ms, self.odometry = None, "nuscenes"
+        self.box_scale = check_real(box_scale, "box_scale", 0, low_open=True)
+        num_workers = check_int(num_workers, "num_workers", minimum=0, allow_none=True)
+        self.nuscenes = NuScenesRoot(root, version)
+        self.raw_root = self.nuscenes.dataroot
+        self.root = str(self.raw_root)
+        available = self.nuscenes.scenes(split)
+        names = available if scenes is None else list(dict.fromkeys(scenes))
+        unknown = [s for s in names if s not in set(available)]
+        if unknown:
+            raise ValueError(
+                f"scenes: {unknown[:5]} not in {self.nuscenes.table_root / 'scene.json'}"
+                + (f" (split {split})" if split else "")
+                + "; pass names listed there"
+            )
+        self.sequence_names: list[str] = names
+        self.mapping = get_mapping(mapping) if isinstance(mapping, str) else mapping
+        self.reference_channel = reference_channel
+        self._lut, self._states = class_lut(self.nuscenes, self.mapping), filter_states(filters)
+        self.num_workers = min(4, os.cpu_count() or 1) if num_workers is None else num_workers
+        self.params = {
+            "format": CACHE_FORMAT_VERSION,
+            "reader": "nuscenes",
+            "radar_pyg": radar_pyg.__version__,
+            "root": str(self.raw_root),
+            "version": version,
+            "window_ms": self.window_ms,
+            "mapping": mapping_key(self.mapping),
+            "filters": [list(s) for s in self._states],
+            "box_scale": self.box_scale,
+            "reference_channel": reference_channel,
+            "pre_transform": stable_repr(pre_transform),
+            "pre_transform_code": code_hashes(pre_transform),
+        }
+        base = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+        self.cache_path = base / f"{self.raw_root.name}-{version}-{params_hash(self.params)}"
+        self.processed_sequences: list[str] = []
+        self._metas: dict[str, dict] = {}
+        self._dirs: dict[str, Path] = {}
+        self._prepare(force_reload)
+        counts = [self._metas[s]["num_windows"] for s in names]
+        self.window_counts: dict[str, int] = dict(zip(names, counts))
+        self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    def _prepare(self, force_reload: bool) -> None:
+        from radar_pyg.io.nuscenes import scene_plan
+
+        try:
+            self.cache_path.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise DatasetFormatError(
+                self.cache_path,
+                f"cannot create the cache folder ({err.strerror})",
+                "pass a writable cache_dir or set $RADAR_PYG_CACHE",
+            ) from None
+        params_file = self.cache_path / "params.json"
+        if not params_file.exists():
+            atomic_write_bytes(params_file, json.dumps(self.params, indent=1).encode())
+        remove_stale_temps(self.cache_path)
+        raw = tables_key(self.nuscenes.table_root)
+        jobs = []
+        for name in self.sequence_names:
+            final = self.cache_path / f"{name}-{raw}"
+            self._dirs[name] = final
+            meta = None if force_reload else read_valid_meta(final, raw)
+            if meta is not None:
+                self._metas[name] = meta
+                continue
+            jobs.append(
+                {
+                    "format": "nuscenes",
+                    "sequence": name,
+                    "raw": raw,
+                    "final_dir": str(final),
+                    "plan": scene_plan(self.nuscenes, name, self.window_ms, self.reference_channel),
+                    "states": self._states,
+                    "lut": self._lut,
+                    "box_scale": self.box_scale,
+                    "mapping": self.mapping,
+                    "pre_transform": self.pre_transform,
+                }
+            )
+        if not jobs:
+            return
+        workers, start = max(1, min(self.num_workers, len(jobs))), time.time()
+        self._say(
+            f"processing {len(jobs)} scene(s) of {self.raw_root} into {self.cache_path} with {workers} process(es)"
+        )
+        run_jobs(jobs, workers, self._take_result)
+        self._say(f"processed {len(jobs)} scene(s) in {time.time() - start:.1f} s")
+
+    @property
+    def raw_dir(self) -> str:
+        return str(self.nuscenes.table_root)
