@@ -30,7 +30,10 @@ from torch import Tensor
 
 from radar_pyg._validate import check_int, check_real
 
-__all__ = ["class_weights", "class_counts"]
+__all__ = ["class_weights", "balanced_class_weights", "class_counts", "WEIGHTINGS", "weights_by_name"]
+
+WEIGHTINGS = ("eq5.1", "balanced", "none")
+"""Names of the class weightings of :func:`weights_by_name` (``RadarDataModule(class_weighting=...)``)."""
 
 
 def class_weights(counts: Any, c: float = 1.2, zero_count_weight: Optional[float] = None) -> Tensor:
@@ -56,6 +59,38 @@ def class_weights(counts: Any, c: float = 1.2, zero_count_weight: Optional[float
     if zero_count_weight is not None:
         w = torch.where(h == 0, torch.full_like(w, float(zero_count_weight)), w)
     return w.to(torch.float32)
+
+
+def balanced_class_weights(counts: Any) -> Tensor:
+    r"""``w_i = n / (C * h_i)`` (scikit-learn's ``class_weight="balanced"``), float32 [C].
+
+    Every class then carries the same total weight :math:`n / C` in a weighted mean over
+    the labels counted, so a weighted loss is the mean of the per-class mean losses. This
+    is how the difficulty baselines of ``benchmarks/difficulty.py`` are trained. Contrast
+    with Eq. 5.1 (:func:`class_weights`), which saturates for rare classes: every class
+    below ~1 % frequency gets nearly the same weight :math:`1/\log 1.2`. Classes with
+    zero count get weight 0 (they never occur in the training targets).
+    """
+    h = torch.as_tensor(np.asarray(counts if not isinstance(counts, Tensor) else counts.cpu()), dtype=torch.float64)
+    if h.dim() != 1 or h.numel() == 0 or not bool(torch.isfinite(h).all()) or bool((h < 0).any()):
+        raise ValueError(f"balanced_class_weights: counts must be a 1-D list of finite counts >= 0, got {h.tolist()}")
+    if float(h.sum()) <= 0:
+        raise ValueError("balanced_class_weights: all counts are 0; compute them on a non-empty training split")
+    w = torch.where(h > 0, h.sum() / (h.numel() * h.clamp(min=1)), torch.zeros_like(h))
+    return w.to(torch.float32)
+
+
+def weights_by_name(name: str, counts: Any) -> Tensor | None:
+    """The class weights ``name`` of :data:`WEIGHTINGS` from training label ``counts``:
+    ``"eq5.1"`` (:func:`class_weights`), ``"balanced"`` (:func:`balanced_class_weights`),
+    ``"none"`` (all ones)."""
+    if name not in WEIGHTINGS:
+        raise ValueError(f"class_weighting: {name!r} must be one of {WEIGHTINGS}")
+    if name == "eq5.1":
+        return class_weights(counts)
+    if name == "balanced":
+        return balanced_class_weights(counts)
+    return torch.ones(len(counts), dtype=torch.float32)
 
 
 def _labels_of(item: Any) -> Tensor:

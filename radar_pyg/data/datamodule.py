@@ -28,7 +28,7 @@ Per window (``radar_pyg.transforms``):
 
 With ``standardize`` the columns of ``x`` are standardised by the mean / std of the
 *train split* (every cached detection once, from the cache's ``meta.json``). Class weights
-(thesis Eq. 5.1) come from the train split's labels (``meta.json``, no window loaded):
+(thesis Eq. 5.1, or another ``class_weighting``) come from the train split's labels (``meta.json``, no window loaded):
 ``class_weights`` (float Tensor [C]) after :meth:`setup`. ``num_classes``,
 ``class_names`` and ``num_features`` are known at construction (for LightningCLI links).
 
@@ -58,7 +58,7 @@ from torch_geometric.transforms import Compose
 from radar_pyg._validate import check_choice, check_int, check_real
 from radar_pyg.classes import RadarScenesLabel, get_mapping
 from radar_pyg.data.builtin import BUILTIN, resolve_root
-from radar_pyg.data.class_weights import class_weights as eq_5_1_weights
+from radar_pyg.data.class_weights import WEIGHTINGS, weights_by_name
 from radar_pyg.data.dataset import RadarScenesWindows
 from radar_pyg.data.loaders import EvalDistributedSampler, LoaderWorkerInit
 from radar_pyg.data.loaders import distributed_rank_world as _distributed_rank_world
@@ -105,6 +105,9 @@ class RadarDataModule(LightningDataModule):
             is None, ``fold`` is None and the spec has them (sim-default: sequence_17 ...
             sequence_20), else ``val_fraction``.
         augment: the thesis augmentation on train batches.
+        class_weighting: the ``class_weights`` given to the loss, from the train split's
+            label counts: ``"eq5.1"`` (thesis Eq. 5.1, default), ``"balanced"``
+            (``n / (C * h_c)``, as the difficulty baselines) or ``"none"`` (all ones).
         train_selection, eval_selection: FixedPoints mode (``"label"``, ``"proxy"``,
             ``"random"``) for train and for val/test/predict (keep eval label-free).
         cache_dir: processed cache base folder (default: see :mod:`radar_pyg.data.dataset`).
@@ -134,6 +137,7 @@ class RadarDataModule(LightningDataModule):
         seed: int = 0,
         val_sequences: list[str] | None = None,
         augment: bool = True,
+        class_weighting: str = "eq5.1",
         train_selection: str = "label",
         eval_selection: str = "proxy",
         cache_dir: str | None = None,
@@ -174,6 +178,7 @@ class RadarDataModule(LightningDataModule):
         self.val_sequences = None if val_sequences is None else [str(v) for v in val_sequences]
         self.augment, self.train_selection, self.eval_selection = augment, train_selection, eval_selection
         self.cache_dir, self.process_workers = cache_dir, process_workers
+        self.class_weighting = check_choice(class_weighting, "class_weighting", WEIGHTINGS, owner="RadarDataModule")
         self.splits: dict[str, list[str]] | None = None
         self.class_weights: torch.Tensor | None = None
         self.class_counts: torch.Tensor | None = None
@@ -275,7 +280,7 @@ class RadarDataModule(LightningDataModule):
             raise ValueError(
                 f"train split {train[:5]}... of {ds.raw_root} holds no labelled detection; check the data or the split"
             )
-        self.class_weights = eq_5_1_weights(self.class_counts)
+        self.class_weights = weights_by_name(self.class_weighting, self.class_counts)
         if self.standardize:
             self.feature_mean, self.feature_std = self._train_feature_statistics(train)
         train_tf, eval_tf = self.train_transform, self.eval_transform

@@ -18,9 +18,11 @@ from torchmetrics import SumMetric
 
 from radar_pyg.lit.losses import LOSSES, PointLoss
 from radar_pyg.lit.metrics import DetectionPredictions, every_detection_once, point_metrics
+from radar_pyg.lit.operating_point import choose_static_threshold, static_decision
 from radar_pyg.lit.schedules import fill_schedule_length
 
 LOSS_POINTS = ("all", "unique")
+OPERATING_POINTS = ("argmax", "val")
 
 
 def thesis_sgd(params) -> torch.optim.Optimizer:
@@ -63,6 +65,17 @@ class PointClassifier(LightningModule):
         lr_scheduler: ``optimizer -> scheduler`` or ``None``; monitored on ``val/loss``. A
             scheduler whose ``T_max`` is ``None`` (:class:`radar_pyg.lit.schedules.CosineAnnealingLR`)
             gets the trainer's ``max_epochs``.
+        operating_point: ``"argmax"`` (the most likely class) or ``"val"``: at the end of every
+            validation epoch the STATIC threshold t of
+            :func:`radar_pyg.lit.operating_point.static_decision` is chosen on the whole
+            validation split (:func:`~radar_pyg.lit.operating_point.choose_static_threshold`),
+            ``val/f1_macro`` and the other val metrics are those at that t (so the checkpoint
+            is chosen at its own operating point; ``val/f1_macro_argmax`` and
+            ``val/static_threshold``, -1 for argmax, are logged besides), and the checkpoint
+            stores t (key ``"static_threshold"``), which test and predict then apply. Under
+            multi-device runs each process chooses t on its own share of the validation windows.
+        static_class: class index of STATIC for ``operating_point="val"``; ``None``: the
+            datamodule's ``static_class`` at ``setup``, else the last class.
 
     Logged: ``train/loss``, ``val/loss``; ``{val,test}/f1_macro`` (headline, Eq. 5.6),
     ``/precision_macro``, ``/recall_macro``, ``/accuracy`` (micro), ``/f1/<class>``,
@@ -88,8 +101,12 @@ class PointClassifier(LightningModule):
         loss_points: str = "all",
         optimizer: OptimizerCallable = thesis_sgd,
         lr_scheduler: LRSchedulerCallable | None = None,
+        operating_point: str = "argmax",
+        static_class: int | None = None,
     ):
         super().__init__()
+        if operating_point not in OPERATING_POINTS:
+            raise ValueError(f"PointClassifier: operating_point={operating_point!r} must be one of {OPERATING_POINTS}")
         if loss not in LOSSES:
             raise ValueError(f"PointClassifier: loss={loss!r} must be one of {LOSSES}")
         if loss_points not in LOSS_POINTS:
@@ -117,6 +134,8 @@ class PointClassifier(LightningModule):
         self.test_metrics: dict[str, float] = {}
         self.test_confusion_matrix = self.test_f1_per_class = None
         self.val_confusion_matrix = self.val_f1_per_class = None
+        self.static_threshold: float | None = None  # t of the operating point; None: argmax
+        self._val_rows: list[tuple[Tensor, Tensor]] = []
 
     # ------------------------------------------------------------------ loss / setup
     def _build_loss(self, weights) -> None:
@@ -125,12 +144,19 @@ class PointClassifier(LightningModule):
             raise ValueError(f"PointClassifier: class weights {w.tolist()} must be {self.num_classes} finite numbers")
         self.loss_fn = PointLoss(self.hparams.loss, weight=w, gamma=self.hparams.focal_gamma)
 
+    def _static_class(self) -> int:
+        if self.hparams.static_class is not None:
+            return int(self.hparams.static_class)
+        return self.num_classes - 1
+
     def setup(self, stage: str) -> None:
+        trainer = self._trainer
+        datamodule = getattr(trainer, "datamodule", None) if trainer is not None else None
+        if self.hparams.static_class is None and getattr(datamodule, "static_class", None) is not None:
+            self.hparams.static_class = int(datamodule.static_class)
         if self.loss_fn is not None:
             return
         weights = None
-        trainer = self._trainer
-        datamodule = getattr(trainer, "datamodule", None) if trainer is not None else None
         if datamodule is not None:
             weights = getattr(datamodule, "class_weights", None)
             weights = weights() if callable(weights) else weights
@@ -179,6 +205,11 @@ class PointClassifier(LightningModule):
         scored = every_detection_once(batch, logits)
         if scored.target is None:
             raise ValueError(f"PointClassifier: {stage} batch has no labels y to score")
+        if stage == "val" and self.hparams.operating_point == "val":  # scored at the epoch's end
+            self._val_rows.append((scored.probs.cpu(), scored.target.cpu()))
+            self.val_count.update(float(len(scored)))
+            return scored
+        scored.pred = static_decision(scored.probs, self._static_class(), self.static_threshold)
         metrics = self.val_metrics if stage == "val" else self.test_metrics_collection
         metrics.update(scored.pred, scored.target)
         (self.val_count if stage == "val" else self.test_count).update(float(len(scored)))
@@ -196,6 +227,7 @@ class PointClassifier(LightningModule):
         ``uuid`` (lists / tensors of length M), ``y_pred``, ``probs [M, C]``, ``y_true`` if
         labelled."""
         scored = every_detection_once(batch, self(batch))
+        scored.pred = static_decision(scored.probs, self._static_class(), self.static_threshold)
         rows = self._rows(batch, scored)
         rows["probs"] = scored.probs.cpu()
         return rows
@@ -239,7 +271,32 @@ class PointClassifier(LightningModule):
         values["scalars"] = scalars
         return values
 
+    def on_validation_epoch_start(self) -> None:
+        self._val_rows = []
+
+    def _choose_operating_point(self) -> None:
+        """Choose t on this epoch's validation detections; score them at t (``val_metrics``)."""
+        if not self._val_rows:
+            return
+        probs = torch.cat([p for p, _ in self._val_rows])
+        target = torch.cat([t for _, t in self._val_rows])
+        self._val_rows = []
+        static = self._static_class()
+        self.static_threshold, table = choose_static_threshold(probs, target, static)
+        self.log("val/f1_macro_argmax", float(table[0][1]))
+        self.log("val/static_threshold", -1.0 if self.static_threshold is None else float(self.static_threshold))
+        device = self.val_metrics["f1_macro"].device
+        self.val_metrics.update(static_decision(probs, static, self.static_threshold).to(device), target.to(device))
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint["static_threshold"] = self.static_threshold
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        self.static_threshold = checkpoint.get("static_threshold")
+
     def on_validation_epoch_end(self) -> None:
+        if self.hparams.operating_point == "val":
+            self._choose_operating_point()
         values = self._log_metrics("val")
         self.val_confusion_matrix = values["confusion_matrix"]
         self.val_f1_per_class = values["f1_per_class"]
@@ -253,6 +310,8 @@ class PointClassifier(LightningModule):
         self.test_confusion_matrix = values["confusion_matrix"]
         self.test_f1_per_class = values["f1_per_class"]
         self.test_metrics = {k.split("/", 1)[1]: v for k, v in values["scalars"].items()}
+        if self.static_threshold is not None:
+            self.test_metrics["static_threshold"] = float(self.static_threshold)
         self.test_predictions = self._gather_rows(self._test_rows)
         scored = len(self.test_predictions.get("y_pred", []))
         if scored != int(self.test_confusion_matrix.sum()) and self.trainer.world_size == 1:
@@ -284,4 +343,4 @@ class PointClassifier(LightningModule):
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss"}}
 
 
-__all__ = ["LOSS_POINTS", "PointClassifier", "thesis_sgd"]
+__all__ = ["LOSS_POINTS", "OPERATING_POINTS", "PointClassifier", "thesis_sgd"]
