@@ -4,7 +4,11 @@
 #   - 1024 points per window instead of 3072 (the built-in windows hold ~1200-6300
 #     detections; the dropped ones are still scored, by their nearest kept point);
 #   - training windows selected by the label-free rule too (train_selection: proxy, as at
-#     validation/test) instead of the thesis's "drop static first" by the true label.
+#     validation/test) instead of the thesis's "drop static first" by the true label;
+#   - no augmentation (Sec. 5.2's noise, applied to the standardised features, is metres of
+#     position and half a m/s of Doppler on this data);
+#   - validation on the dataset's four validation drives (sequence_17-20, the default of the
+#     built-in data), not on a share of the train sequences.
 class_path: radar_pyg.data.RadarDataModule
 init_args:
   root: null                # null: the built-in simulated data (made on first use)
@@ -13,4 +17,5 @@ init_args:
   train_selection: proxy    # label-free, as at validation/test
   batch_size: 4
   num_workers: 2
-  augment: true             # N(0, 0.3) noise and unif(0.8, 1.25) scaling (Sec. 5.2)
+  augment: false            # Sec. 5.2's N(0, 0.3) on standardised x is ~5 m and 0.46 m/s here: it
+                            # cost 0.04-0.09 F1-macro (docs/learning.md); the thesis configs keep it
