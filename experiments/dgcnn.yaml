@@ -12,6 +12,8 @@ seed_everything: 0
 run:
   name: dgcnn
   threads: null               # torch's default (all cores); on a CPU shared with other jobs, 1 can be faster
+  test_checkpoint: last       # the cosine schedule's end: on the built-in data the best-by-val choice was
+                              # 0.009 F1 worse on average (docs/learning.md, "A validation split ...")
 trainer: trainer/quick_cpu.yaml
 model:
   model:

@@ -88,3 +88,14 @@ def test_fit_chooses_t_on_val_and_test_applies_the_checkpoints_t(tiny, cli_env):
     assert weights == pytest.approx(cli.datamodule.class_weights.tolist())
     present = [w for w in weights[:-1] if w > 0]  # balanced: absent classes 0, STATIC the least
     assert present and weights[-1] < min(present)
+
+
+def test_fit_can_test_the_last_checkpoint(tiny, cli_env):
+    torch.set_num_threads(1)
+    cli = fit(tiny, "lastckpt", "--trainer.max_epochs", "2", "--run.test_checkpoint", "last")
+    assert Path(cli.results["checkpoint"]).name == "last.ckpt"
+    assert cli.results["checkpoint_val_f1_macro"] is None
+    rows = read_csv(Path(cli.run_dir) / "metrics.csv")
+    assert float([r for r in rows if r.get("test/f1_macro")][-1]["test/f1_macro"]) == pytest.approx(
+        cli.results["test"]["f1_macro"]
+    )

@@ -14,7 +14,8 @@ Configuration (YAML ``--config`` files and command-line overrides, jsonargparse)
 * ``checkpoint``: the run's ``ModelCheckpoint`` of the best epoch (by ``val/f1_macro``);
   ``checkpoints/last.ckpt`` is written after every epoch besides.
 * ``run``: ``root`` (``runs``), ``name`` (default: the config file's name), ``version``
-  (default: a timestamp), ``test_after_fit`` (true), ``bev_window`` (``SEQUENCE:INDEX``),
+  (default: a timestamp), ``test_after_fit`` (true), ``test_checkpoint`` (``best``: the
+  best-by-val checkpoint, or ``last``), ``bev_window`` (``SEQUENCE:INDEX``),
   ``threads`` (torch CPU threads; null: torch's default).
 * ``seed_everything`` (default 0): seeds Python, numpy, torch and the loader workers.
 
@@ -23,9 +24,9 @@ The run folder (:mod:`radar_pyg.run.run_dir`) ``<run.root>/<run.name>/<run.versi
 tensorboard is importable) and, after a test, the reports of :mod:`radar_pyg.reports`
 (:class:`radar_pyg.run.test_reports.TestReports`); predict writes ``predictions.csv``
 (:class:`radar_pyg.run.writers.PredictionsWriter`). ``fit`` trains, then tests the best
-checkpoint on one device. Evaluation always runs on one device, so every test detection is
-scored exactly once. A wrong key or value is one ``error:`` line (exit status 2); every run
-ends by printing its folder and its elapsed time.
+(or the last, ``run.test_checkpoint``) checkpoint on one device. Evaluation always runs on
+one device, so every test detection is scored exactly once. A wrong key or value is one
+``error:`` line (exit status 2); every run ends by printing its folder and its elapsed time.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ import sys
 import time
 from argparse import ArgumentError
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Literal, Optional
 
 import torch
 from lightning.pytorch import LightningDataModule, Trainer
@@ -131,6 +132,12 @@ class RadarCLI(LightningCLI):
             type=bool,
             default=True,
             help="after fit, test the best checkpoint and write the reports",
+        )
+        parser.add_argument(
+            "--run.test_checkpoint",
+            type=Literal["best", "last"],
+            default="best",
+            help="the checkpoint tested after fit: the best by val/f1_macro, or the last epoch's",
         )
         parser.add_argument(
             "--run.bev_window",
@@ -287,10 +294,19 @@ class RadarCLI(LightningCLI):
         say(f"elapsed: {format_elapsed(time.monotonic() - self.started)}")
 
     def after_fit(self) -> None:
-        """Test the best checkpoint on one device (``run.test_after_fit``); the reports are written then."""
+        """Test the best (or last: ``run.test_checkpoint``) checkpoint on one device
+        (``run.test_after_fit``); the reports are written then."""
         cfg = self.config[self.subcommand]
         checkpoint = self.config_init[self.subcommand]["checkpoint"]  # the best-epoch ModelCheckpoint
         best = checkpoint.best_model_path or checkpoint.last_model_path
+        score = checkpoint.best_model_score
+        if cfg.run.test_checkpoint == "last":
+            last = [cb for cb in self.trainer.checkpoint_callbacks if cb.filename == "last" and cb.best_model_path]
+            if not last:
+                raise RuntimeError(
+                    "run.test_checkpoint=last: fit wrote no last.ckpt; check trainer.enable_checkpointing"
+                )
+            best, score = last[0].best_model_path, None
         if not cfg.run.test_after_fit:
             say(f"fit done; best checkpoint {best}")
             self._finish()
@@ -305,7 +321,6 @@ class RadarCLI(LightningCLI):
             trainer = self._single_device_trainer(trainer)
         if not best:
             raise RuntimeError("fit saved no checkpoint to test; check trainer.enable_checkpointing and checkpoint.*")
-        score = checkpoint.best_model_score
         self.reports.checkpoint_score = None if score is None else float(score)
         trainer.test(self.model, datamodule=self.datamodule, ckpt_path=best)
         self._finish()
