@@ -1,6 +1,8 @@
 """The built-in simulated datasets: what radar_pyg trains on when no dataset is given.
 
-``BUILTIN`` names the specs; :func:`builtin_root` generates a dataset into a cache folder
+``BUILTIN`` names the specs: :class:`SimSpec` (RadarScenes format) and
+:class:`NuScenesSimSpec` (a nuScenes dataroot, :func:`radar_pyg.sim.dataset.simulate_nuscenes`);
+a spec's ``format`` says which. :func:`builtin_root` generates a dataset into a cache folder
 on first use (atomically, :func:`radar_pyg._atomic.atomic_dir`: a temporary folder renamed
 into place, so an interrupted run never leaves half a dataset) and reuses it afterwards.
 The folder name holds a hash of the spec and of :data:`radar_pyg.sim.SIMULATOR_VERSION`, so
@@ -49,16 +51,62 @@ class SimSpec:
         """Names of the validation drives (``sequence_<sequences + 1>`` on); empty when none."""
         return [f"sequence_{self.sequences + 1 + i}" for i in range(self.val_sequences)]
 
+    format = "radarscenes"  # a class attribute, not a field: the spec keys stay as they were
 
-BUILTIN: dict[str, SimSpec] = {
+
+@dataclass(frozen=True)
+class NuScenesSimSpec:
+    """A simulated nuScenes dataroot (version folder ``version``): ``scenes`` drives of
+    ``duration`` s from ``seed`` named from the devkit's official lists, a share
+    ``validation_fraction`` of them from the ``val`` list (the test split), then
+    ``val_scenes`` more from the ``train`` list that are the model validation split
+    (:attr:`val_names`). Scene i is drawn from seed ``(seed, i)`` whatever the count."""
+
+    scenes: int
+    duration: float = 20.0
+    seed: int = 0
+    version: str = "v1.0-mini"
+    validation_fraction: float = 0.25
+    val_scenes: int = 0
+
+    format = "nuscenes"
+
+    @property
+    def categories(self) -> list[str]:
+        """Official split of each of the ``scenes + val_scenes`` drives ("train" / "validation")."""
+        from radar_pyg.sim.dataset import split_categories
+
+        return split_categories(self.scenes, self.validation_fraction) + ["train"] * self.val_scenes
+
+    @property
+    def names(self) -> list[str]:
+        """The scene names, in order (:func:`radar_pyg.sim.dataset.official_scene_names`)."""
+        from radar_pyg.sim.dataset import official_scene_names
+
+        cats = self.categories
+        return official_scene_names(len(cats), self.version, categories=cats)
+
+    @property
+    def val_names(self) -> list[str]:
+        """Names of the validation scenes (the last ``val_scenes``); empty when none."""
+        return self.names[self.scenes :] if self.val_scenes else []
+
+
+BUILTIN: dict[str, SimSpec | NuScenesSimSpec] = {
     "sim-default": SimSpec(sequences=16, duration=30.0, seed=0, val_sequences=4),
     "sim-small": SimSpec(sequences=4, duration=15.0, seed=0),
     "sim-tiny": SimSpec(sequences=2, duration=4.0, seed=0, validation_fraction=0.5),
+    "sim-nuscenes-default": NuScenesSimSpec(scenes=16, duration=20.0, seed=0, version="v1.0-trainval", val_scenes=4),
+    "sim-nuscenes-tiny": NuScenesSimSpec(scenes=3, duration=4.0, seed=0, validation_fraction=1 / 3),
 }
 """Named built-in datasets. sim-default: 16 x 30 s (about 960 windows of 500 ms: 12 train,
 4 test sequences in category "validation") plus 4 x 30 s that validate the model
 (sequence_17 ... sequence_20, category "train"; docs/learning.md, "A validation split that
-can choose a checkpoint"), sized so DGCNN trains in minutes on a 2-core CPU; sim-tiny: tests."""
+can choose a checkpoint"), sized so DGCNN trains in minutes on a 2-core CPU; sim-tiny: tests.
+sim-nuscenes-default: the nuScenes dataroot of 16 x 20 s scenes (one window per 2 Hz key
+frame, about 640 windows: 12 scenes of the official ``train`` list, 4 of ``val``, the test
+split) plus 4 x 20 s ``train`` scenes that validate the model, version folder v1.0-trainval
+(v1.0-mini has only 8 + 2 names); sim-nuscenes-tiny: 3 x 4 s in v1.0-mini (2 train, 1 val), tests."""
 
 CACHE_ENV = "RADAR_PYG_CACHE"
 """Environment variable overriding the cache folder (default ``~/.cache/radar_pyg``)."""
@@ -72,11 +120,31 @@ def cache_dir(cache_dir: str | os.PathLike | None = None) -> Path:
     return Path(env) if env else Path.home() / ".cache" / "radar_pyg"
 
 
-def spec_key(spec: SimSpec) -> str:
+def spec_key(spec: SimSpec | NuScenesSimSpec) -> str:
     """12 hex digits identifying the spec, the simulator version and its parameter tables
-    (any other change of the model must bump ``SIMULATOR_VERSION``)."""
+    (any other change of the model must bump ``SIMULATOR_VERSION``); a nuScenes spec also
+    hashes the nuScenes sensor tables of :mod:`radar_pyg.sim.nuscenes`."""
     from radar_pyg.sim import SIMULATOR_VERSION, SimConfig
     from radar_pyg.sim.config import ACTOR_CLASSES, MATERIALS
+
+    if isinstance(spec, NuScenesSimSpec):
+        from radar_pyg.sim import nuscenes as sim_nuscenes
+
+        tables = {
+            name: getattr(sim_nuscenes, name)
+            for name in ("NUSCENES_MOUNTINGS", "MAX_POINTS", "ANNOTATION_RANGE", "KEYFRAME_PERIOD_US")
+            + ("CATEGORY_OF_LABEL", "BOX_HEIGHT")
+        }
+        payload = {
+            "format": "nuscenes",
+            "spec": asdict(spec),
+            "simulator": SIMULATOR_VERSION,
+            "config": sim_nuscenes.nuscenes_config().as_dict(),
+            "nuscenes": tables,
+            "materials": [repr(m) for m in MATERIALS],
+            "actors": [repr(a) for a in ACTOR_CLASSES.values()],
+        }
+        return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
     spec_dict = asdict(spec)
     if not spec_dict["val_sequences"]:  # keeps the keys of specs from before the field existed
@@ -108,13 +176,28 @@ def builtin_root(name: str = "sim-default", cache_dir: str | os.PathLike | None 
     spec = BUILTIN[name]
     base = globals()["cache_dir"](cache_dir)
     final = base / f"{name}-{spec_key(spec)}"
-    if (final / "data" / "sequences.json").is_file():
+    marker = ("data", "sequences.json") if spec.format == "radarscenes" else (spec.version, "scene.json")
+    if final.joinpath(*marker).is_file():
+        return final
+    base.mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(base)
+    if spec.format == "nuscenes":
+        from radar_pyg.sim.dataset import simulate_nuscenes
+
+        with atomic_dir(final, keep_existing=lambda p: p.joinpath(*marker).is_file()) as tmp:
+            simulate_nuscenes(
+                tmp,
+                spec.scenes + spec.val_scenes,
+                spec.seed,
+                duration=spec.duration,
+                version=spec.version,
+                categories=spec.categories,
+                progress=progress,
+            )
         return final
     from radar_pyg.sim import simulate_radarscenes
 
-    base.mkdir(parents=True, exist_ok=True)
-    remove_stale_temps(base)
-    with atomic_dir(final, keep_existing=lambda p: (p / "data" / "sequences.json").is_file()) as tmp:
+    with atomic_dir(final, keep_existing=lambda p: p.joinpath(*marker).is_file()) as tmp:
         simulate_radarscenes(
             tmp,
             spec.sequences + spec.val_sequences,

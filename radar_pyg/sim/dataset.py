@@ -113,16 +113,23 @@ def simulate_radarscenes(
     return root
 
 
-def official_scene_names(n: int, version: str = "v1.0-mini", validation_fraction: float = 0.25) -> list[str]:
+def official_scene_names(
+    n: int, version: str = "v1.0-mini", validation_fraction: float = 0.25, categories: list[str] | None = None
+) -> list[str]:
     """Names for ``n`` simulated scenes from the devkit's official split lists
     (``nuscenes.utils.splits``), so that ``create_splits_scenes`` puts them where it puts
-    real scenes: the scenes whose :func:`split_categories` entry is "validation" take the
-    next name of ``mini_val`` (version ``v1.0-mini``) or ``val`` (any other version), the
-    others the next of ``mini_train`` or ``train``. ``ValueError`` when a list runs out
-    (v1.0-mini has 8 + 2 scenes)."""
+    real scenes: the scenes whose :func:`split_categories` entry (or ``categories`` entry,
+    ``"train"`` / ``"validation"``, when given) is "validation" take the next name of
+    ``mini_val`` (version ``v1.0-mini``) or ``val`` (any other version), the others the
+    next of ``mini_train`` or ``train``. ``ValueError`` when a list runs out (v1.0-mini
+    has 8 + 2 scenes)."""
     from nuscenes.utils import splits
 
     n = check_int(n, "scenes", minimum=1)
+    if categories is None:
+        categories = split_categories(n, validation_fraction)
+    elif len(categories) != n or any(c not in ("train", "validation") for c in categories):
+        raise ValueError(f"categories: need {n} entries, each 'train' or 'validation'; got {list(categories)!r}")
     mini = version == "v1.0-mini"
     lists = {
         "train": splits.mini_train if mini else splits.train,
@@ -130,7 +137,7 @@ def official_scene_names(n: int, version: str = "v1.0-mini", validation_fraction
     }
     used = {"train": 0, "validation": 0}
     out = []
-    for cat in split_categories(n, validation_fraction):
+    for cat in categories:
         if used[cat] >= len(lists[cat]):
             raise ValueError(
                 f"scenes: {n} scenes need more than the {len(lists[cat])} official '{cat}' names of {version}; "
@@ -159,13 +166,15 @@ def simulate_nuscenes(
     config: SimConfig | None = None,
     progress: bool = True,
     overwrite: bool = False,
+    categories: list[str] | None = None,
 ) -> Path:
     """Simulate ``scenes`` drives of ``duration`` s and write them as the nuScenes dataroot
     ``out`` (:mod:`radar_pyg.sim.nuscenes`, :func:`radar_pyg.io.nuscenes_writer.write_nuscenes`).
 
     Scene ``i`` is drawn from seed ``(seed, i)`` whatever ``workers``; its name is the
     ``i``-th of :func:`official_scene_names`. A dataroot whose ``<version>/`` folder is not
-    empty is refused unless ``overwrite``. Returns ``out``.
+    empty is refused unless ``overwrite``. ``categories``: the split of each scene, in order
+    (``"train"`` / ``"validation"``), instead of :func:`split_categories`. Returns ``out``.
     """
     from ..io.nuscenes_writer import write_nuscenes
 
@@ -175,7 +184,7 @@ def simulate_nuscenes(
     workers = check_int(workers, "workers", minimum=1)
     check_bool(progress, "progress")
     check_bool(overwrite, "overwrite")
-    names = official_scene_names(scenes, version, validation_fraction)
+    names = official_scene_names(scenes, version, validation_fraction, categories)
     root = Path(out)
     if not overwrite and (root / version).is_dir() and any((root / version).iterdir()):
         raise ValueError(
