@@ -1,11 +1,26 @@
-"""RadarDataModule: RadarScenes windows as train / val / test / predict loaders.
+"""RadarDataModule: RadarScenes or nuScenes windows as train / val / test / predict loaders.
 
-Splits are by sequence, never by window (neighbouring windows of one drive are near
-copies; a window-level split leaks):
+The dataset is read from ``root`` (:mod:`radar_pyg.data.sources`): a RadarScenes root
+(``data/sequences.json``) gives :class:`RadarScenesWindows`, a nuScenes dataroot (a version
+folder with ``scene.json``; ``version`` picks one when there are several) gives
+:class:`~radar_pyg.data.nuscenes_dataset.NuScenesWindows`, one window per key frame;
+``root=None`` is the built-in simulated dataset ``builtin`` (``"sim-default"``,
+``"sim-small"``, ``"sim-tiny"`` in the RadarScenes format; ``"sim-nuscenes-default"``,
+``"sim-nuscenes-tiny"`` nuScenes dataroots: :data:`radar_pyg.data.builtin.BUILTIN`; YAML
+``data.init_args.builtin``), generated on first use (:func:`radar_pyg.data.builtin.builtin_root`).
+No ``dataset`` switch: the same command reads either; ``mapping`` and ``num_points`` left
+None take the format's thesis values (RadarScenes ``radarscenes_benchmark``, 3072 points;
+nuScenes ``nuscenes_thesis``, Table A.2's 4 classes, 625 points), and a mapping of the
+other format is a one-line error.
+
+Splits are by sequence (a nuScenes scene), never by window (neighbouring windows of one
+drive are near copies; a window-level split leaks):
 
 * **test** = the official ``"validation"`` sequences of ``data/sequences.json`` (RadarScenes
-  has no test category; the file's ``category`` is read, never hard-coded);
-* **train / val** = the official ``"train"`` sequences, split by :func:`split_sequences`:
+  has no test category; the file's ``category`` is read, never hard-coded); for nuScenes the
+  scenes of the devkit's official ``val`` list (``mini_val`` for v1.0-mini);
+* **train / val** = the official ``"train"`` sequences (nuScenes: ``train`` / ``mini_train``
+  scenes), split by :func:`split_sequences`:
   with ``val_sequences`` (or, by default, the built-in dataset's own validation drives,
   :attr:`radar_pyg.data.builtin.SimSpec.val_names`, when ``root`` is None and ``fold``
   is not given), val is exactly those; otherwise, without ``fold``, val is a deterministic
@@ -32,11 +47,8 @@ With ``standardize`` the columns of ``x`` are standardised by the mean / std of 
 ``class_weights`` (float Tensor [C]) after :meth:`setup`. ``num_classes``,
 ``class_names`` and ``num_features`` are known at construction (for LightningCLI links).
 
-``prepare_data`` does the one-time processing (the cache of :class:`RadarScenesWindows`);
-``setup`` re-opens the cache (cheap) and builds the splits. ``root=None`` uses the
-built-in simulated dataset named by ``builtin`` (``"sim-default"``, ``"sim-small"``,
-``"sim-tiny"``: :data:`radar_pyg.data.builtin.BUILTIN`; YAML ``data.init_args.builtin``),
-generated on first use (:func:`radar_pyg.data.builtin.resolve_root`).
+``prepare_data`` does the one-time processing (the processed-window cache);
+``setup`` re-opens the cache (cheap) and builds the splits.
 
 Distributed runs (``torch.distributed`` initialised, world size > 1, e.g. Lightning DDP):
 val / test / predict loaders use :class:`EvalDistributedSampler`, so every window is
@@ -56,12 +68,21 @@ from torch_geometric.loader import DataLoader
 from torch_geometric.transforms import Compose
 
 from radar_pyg._validate import check_choice, check_int, check_real
-from radar_pyg.classes import RadarScenesLabel, get_mapping
-from radar_pyg.data.builtin import BUILTIN, resolve_root
+from radar_pyg.classes import get_mapping
+from radar_pyg.data.builtin import BUILTIN
 from radar_pyg.data.class_weights import class_weights as eq_5_1_weights
 from radar_pyg.data.dataset import RadarScenesWindows
 from radar_pyg.data.loaders import EvalDistributedSampler, LoaderWorkerInit
 from radar_pyg.data.loaders import distributed_rank_world as _distributed_rank_world
+from radar_pyg.data.sources import (
+    DEFAULT_MAPPING,
+    DEFAULT_NUM_POINTS,
+    check_mapping,
+    detect_source,
+    official_categories,
+    open_windows,
+    static_class,
+)
 from radar_pyg.data.splits import TEST_CATEGORY, TRAIN_CATEGORY, split_sequences
 from radar_pyg.io.odometry import ODOMETRY_MODES
 
@@ -78,19 +99,27 @@ _SELECTIONS = ("label", "proxy", "random")
 
 
 class RadarDataModule(LightningDataModule):
-    """RadarScenes (or the built-in simulated data) as Lightning loaders (module docstring).
+    """RadarScenes, nuScenes or the built-in simulated data as Lightning loaders (module docstring).
 
     Args:
-        root: RadarScenes root (the folder holding ``data/``); ``None``: built-in simulated data.
+        root: a RadarScenes root (the folder holding ``data/``) or a nuScenes dataroot (the
+            folder holding ``v1.0-*/``); ``None``: built-in simulated data.
         builtin: which built-in simulated dataset ``root=None`` means: ``"sim-default"``
-            (16 sequences of 30 s), ``"sim-small"`` (4 x 15 s) or ``"sim-tiny"`` (2 x 4 s, tests);
-            the keys of :data:`radar_pyg.data.builtin.BUILTIN`. Ignored when ``root`` is given.
-        window_ms, stride_ms: window length and step (``None``: non-overlapping).
+            (16 sequences of 30 s), ``"sim-small"`` (4 x 15 s) or ``"sim-tiny"`` (2 x 4 s, tests),
+            RadarScenes format; ``"sim-nuscenes-default"`` (16 scenes of 20 s) or
+            ``"sim-nuscenes-tiny"`` (3 x 4 s, tests), nuScenes dataroots; the keys of
+            :data:`radar_pyg.data.builtin.BUILTIN`. Ignored when ``root`` is given.
+        version: nuScenes version folder (``"v1.0-mini"``, ``"v1.0-trainval"``); ``None``: the
+            only one in the dataroot. Not used for RadarScenes.
+        window_ms, stride_ms: window length and step (``None``: non-overlapping; nuScenes:
+            one window per key frame, ``stride_ms`` must be None).
         odometry: ego pose of a window's reference scan, ``"interpolate"`` (to the scan
             timestamp) or ``"index"`` (the official helper's ``odometry_index`` row):
-            :mod:`radar_pyg.io.odometry`.
-        mapping: class mapping name (``radar_pyg.classes.MAPPINGS``).
-        num_points: points per window after FixedPoints (thesis: 3072).
+            :mod:`radar_pyg.io.odometry`. RadarScenes only (nuScenes: the sweeps' ego poses).
+        mapping: class mapping name (``radar_pyg.classes.MAPPINGS``); ``None``: the format's
+            (``radarscenes_benchmark``; nuScenes ``nuscenes_thesis``, thesis Table A.2).
+        num_points: points per window after FixedPoints; ``None``: the thesis's count of the
+            format (RadarScenes 3072, nuScenes 625).
         features: preset of ``radar_pyg.transforms.FEATURE_PRESETS`` or a list of attributes.
         velocity: the velocity attribute ``v`` of the features (and of the GFT).
         standardize: standardise ``x`` by the train split's per-column mean / std.
@@ -115,11 +144,12 @@ class RadarDataModule(LightningDataModule):
         self,
         root: str | None = None,
         builtin: str = "sim-default",
+        version: str | None = None,
         window_ms: float = 500.0,
         stride_ms: float | None = None,
         odometry: str = "interpolate",
-        mapping: str = "radarscenes_benchmark",
-        num_points: int = 3072,
+        mapping: str | None = None,
+        num_points: int | None = None,
         features: str | list[str] = "thesis",
         velocity: str = "vr_compensated",
         standardize: bool = True,
@@ -150,17 +180,22 @@ class RadarDataModule(LightningDataModule):
             )
         if builtin not in BUILTIN:
             raise ValueError(f"builtin: unknown built-in dataset {builtin!r}; choose one of {sorted(BUILTIN)}")
-        # checked here, not first in setup(), so a bad value stops the CLI before anything runs
+        # checked here, not first in setup(), so a bad value stops the CLI before anything runs;
+        # a missing or malformed root too, before a run folder is made
+        self.source = detect_source(root, builtin, version)
+        fmt = self.source.format
+        num_points = DEFAULT_NUM_POINTS[fmt] if num_points is None else num_points
         check_int(num_points, "num_points", minimum=1, owner="RadarDataModule")
         check_real(radius, "radius", 0, low_open=True, unit="m", owner="RadarDataModule")
         check_real(sigma, "sigma", 0, low_open=True, unit="m", owner="RadarDataModule")
-        if root is not None:  # a missing or malformed root stops the CLI before a run folder is made
-            resolve_root(root)
-        self.mapping = get_mapping(mapping)
+        if fmt == "nuscenes" and stride_ms is not None:
+            raise ValueError("stride_ms: nuScenes has one window per key frame; leave stride_ms null")
+        self.mapping = get_mapping(DEFAULT_MAPPING[fmt] if mapping is None else mapping)
+        check_mapping(self.source, self.mapping)
         from radar_pyg.transforms import AssembleFeatures
 
         self._assembler = AssembleFeatures(features, velocity=velocity)  # validates features
-        self.root, self.builtin = root, builtin
+        self.root, self.builtin, self.version = root, builtin, self.source.version
         self.window_ms, self.stride_ms = window_ms, stride_ms
         self.odometry = check_choice(odometry, "odometry", ODOMETRY_MODES, owner="RadarDataModule")
         self.num_points, self.features, self.velocity = num_points, features, velocity
@@ -179,7 +214,7 @@ class RadarDataModule(LightningDataModule):
         self.class_counts: torch.Tensor | None = None
         self.feature_mean: list[float] | None = None
         self.feature_std: list[float] | None = None
-        self.dataset: RadarScenesWindows | None = None
+        self.dataset: RadarScenesWindows | None = None  # or its subclass NuScenesWindows
         self.subsets: dict[str, RadarScenesWindows] = {}  # split -> view with its transform (after setup)
 
     # ------------------------------------------------------------------ static facts
@@ -198,8 +233,9 @@ class RadarDataModule(LightningDataModule):
 
     @property
     def static_class(self) -> int:
-        """Class index of STATIC under the mapping (what ``FixedPoints(mode="label")`` drops first)."""
-        return int(self.mapping.table[int(RadarScenesLabel.STATIC)])
+        """Class index of STATIC under the mapping (nuScenes: None, the points in no box), what
+        ``FixedPoints(mode="label")`` drops first."""
+        return static_class(self.mapping)
 
     # ------------------------------------------------------------------ transforms
     def pre_transform(self):
@@ -245,8 +281,8 @@ class RadarDataModule(LightningDataModule):
 
     # ------------------------------------------------------------------ Lightning hooks
     def _open(self) -> RadarScenesWindows:
-        return RadarScenesWindows(
-            resolve_root(self.root, builtin=self.builtin),  # None: the built-in simulated dataset, made on first use
+        return open_windows(
+            self.source,  # root None: the built-in simulated dataset, made on first use
             window_ms=self.window_ms,
             stride_ms=self.stride_ms,
             odometry=self.odometry,
@@ -265,7 +301,7 @@ class RadarDataModule(LightningDataModule):
         if self.dataset is None:
             self.dataset = self._open()
         ds = self.dataset
-        categories = {name: ds.radarscenes.category(name) for name in ds.sequence_names}
+        categories = official_categories(ds)
         self.splits = split_sequences(
             categories, self.val_fraction, self.fold, self.num_folds, self.seed, val_sequences=self.val_sequences
         )
