@@ -1,0 +1,24 @@
+# nuScenes radar (thesis Sec. 5.1, Table 5.1/5.3 left half): 4 classes (Table A.2: Vehicle,
+# Pedestrian, Cycle, None), 625 points per 500 ms window, one window per key frame, the
+# official scene splits (train -> train/val, val -> test; v1.0-mini: mini_train / mini_val).
+# Sets the keys of data/sim_default.yaml and data/radarscenes.yaml (plus builtin and version),
+# so it replaces either whole:
+#
+#   python -m radar_pyg.fit --config experiments/radar_dgcnn.yaml --data experiments/data/nuscenes.yaml
+#
+# trains on the built-in simulated nuScenes dataroot sim-nuscenes-default (made on first
+# use); give your copy with --data.init_args.root /path/to/nuscenes (the folder holding
+# v1.0-*/, samples/, sweeps/; --data.init_args.version v1.0-mini when it holds several).
+# Deviation from the thesis protocol, as in data/sim_default.yaml: training windows are
+# selected by the label-free rule too (train_selection: proxy), not by the true label.
+class_path: radar_pyg.data.RadarDataModule
+init_args:
+  root: null                # null: the built-in simulated nuScenes dataroot below
+  builtin: sim-nuscenes-default
+  version: null             # the dataroot's only version folder
+  mapping: nuscenes_thesis
+  num_points: 625
+  train_selection: proxy    # label-free, as at validation/test
+  batch_size: 4
+  num_workers: 2
+  augment: true             # N(0, 0.3) noise and unif(0.8, 1.25) scaling (Sec. 5.2)
