@@ -5,11 +5,14 @@ Public API (``from radar_pyg.data import ...``):
 * :class:`RadarScenesWindows` (:mod:`~radar_pyg.data.dataset`): the cached PyG dataset of
   the windows of a RadarScenes root;
 * :class:`RadarDataModule` (:mod:`~radar_pyg.data.datamodule`): splits, transforms and
-  loaders for Lightning (YAML ``class_path: radar_pyg.data.RadarDataModule``);
+  loaders for Lightning (YAML ``class_path: radar_pyg.data.RadarDataModule``), of a
+  RadarScenes root or a nuScenes dataroot (:mod:`~radar_pyg.data.sources` tells which;
+  :mod:`~radar_pyg.data.nuscenes_dataset` holds ``NuScenesWindows``);
 * :func:`class_weights` (thesis Eq. 5.1) and :func:`class_counts`
   (:mod:`~radar_pyg.data.class_weights`);
 * :func:`builtin_root`, :func:`resolve_root` and :data:`BUILTIN`
-  (:mod:`~radar_pyg.data.builtin`): the built-in simulated datasets.
+  (:mod:`~radar_pyg.data.builtin`): the built-in simulated datasets (RadarScenes
+  format, and the nuScenes dataroots ``sim-nuscenes-*``).
 
 ``RadarScenesWindows`` and ``RadarDataModule`` are imported on first access (they pull in
 torch_geometric and Lightning, which ``radar_pyg.data.builtin`` users need not pay for).
