@@ -122,6 +122,15 @@ def test_official_scene_splits_weights_and_builtin_folder(env):
     assert scenes == TRAIN + TEST
 
 
+def test_named_val_scenes_and_their_errors_speak_of_the_official_splits(env):
+    dm = make_dm(env, val_sequences=["scene-0553"])
+    assert dm.splits == {"train": ["scene-0061"], "val": ["scene-0553"], "test": TEST}
+    with pytest.raises(
+        ValueError, match=r"'scene-0103' is not a 'train' sequence of the devkit's official scene splits"
+    ):
+        make_dm(env, val_sequences=["scene-0103"])
+
+
 def test_batches_are_625_points_of_the_thesis_features(env):
     dm = make_dm(env, val_fraction=0.5)
     for name, loader in (

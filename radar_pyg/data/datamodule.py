@@ -301,9 +301,15 @@ class RadarDataModule(LightningDataModule):
         if self.dataset is None:
             self.dataset = self._open()
         ds = self.dataset
-        categories = official_categories(ds)
+        categories, source = official_categories(ds), self._split_source()
         self.splits = split_sequences(
-            categories, self.val_fraction, self.fold, self.num_folds, self.seed, val_sequences=self.val_sequences
+            categories,
+            self.val_fraction,
+            self.fold,
+            self.num_folds,
+            self.seed,
+            val_sequences=self.val_sequences,
+            source=source,
         )
         train = self.splits["train"]
         self.class_counts = ds.class_counts(train)
@@ -320,6 +326,12 @@ class RadarDataModule(LightningDataModule):
             "val": ds.subset(self.splits["val"], transform=eval_tf),
             "test": ds.subset(self.splits["test"], transform=eval_tf),
         }
+
+    def _split_source(self) -> str:
+        """Where the official split of the data comes from (for error messages)."""
+        if self.source.format == "nuscenes":
+            return f"the devkit's official scene splits of {self.source.version} ({self.dataset.raw_root})"
+        return f"sequences.json of {self.dataset.raw_root}"
 
     def _train_feature_statistics(self, train: Sequence[str]) -> tuple[list[float], list[float]]:
         """Per-column mean / std of ``x`` over the train split's cached windows (from meta.json).
@@ -357,7 +369,7 @@ class RadarDataModule(LightningDataModule):
         if len(ds) == 0:
             raise ValueError(
                 f"the {split} split has no window (sequences: {self.splits[split]}); "
-                f"check sequences.json of {self.dataset.raw_root} or val_fraction / fold"
+                f"check {self._split_source()} or val_fraction / fold"
             )
         rank, world = _distributed_rank_world()
         sampler = EvalDistributedSampler(ds, world, rank) if split != "train" and world > 1 else None

@@ -34,6 +34,7 @@ def split_sequences(
     num_folds: int = 5,
     seed: int = 0,
     val_sequences: Sequence[str] | None = None,
+    source: str = "sequences.json",
 ) -> dict[str, list[str]]:
     """``{"train", "val", "test"}`` lists of sequence names (see the module docstring).
 
@@ -42,18 +43,20 @@ def split_sequences(
     then permuted with ``numpy.random.default_rng(seed)``; each list is returned sorted.
     ``val_sequences``: explicit val sequences (each a ``"train"`` sequence, at least one
     left to train on); ``val_fraction`` is then not used, and ``fold`` must be None.
+    ``source``: where the categories came from, for the errors (a nuScenes dataroot's
+    official split is named by the data module).
     """
     bad = {n: c for n, c in categories.items() if c not in (TRAIN_CATEGORY, TEST_CATEGORY)}
     if bad:
         name, cat = next(iter(bad.items()))
         raise ValueError(
-            f"sequences.json: sequence '{name}' has category '{cat}'; expected "
+            f"{source}: sequence '{name}' has category '{cat}'; expected "
             f"'{TRAIN_CATEGORY}' or '{TEST_CATEGORY}' (RadarScenes' official split)"
         )
     pool = sorted((n for n, c in categories.items() if c == TRAIN_CATEGORY), key=_natural_key)
     test = sorted((n for n, c in categories.items() if c == TEST_CATEGORY), key=_natural_key)
     if not pool:
-        raise ValueError(f"sequences.json: no '{TRAIN_CATEGORY}' sequence; training needs at least one")
+        raise ValueError(f"{source}: no '{TRAIN_CATEGORY}' sequence; training needs at least one")
     order = [pool[i] for i in np.random.default_rng(seed).permutation(len(pool))]
     if val_sequences is not None:
         if fold is not None:
@@ -62,7 +65,7 @@ def split_sequences(
         unknown = [n for n in val if n not in set(pool)]
         if unknown:
             raise ValueError(
-                f"val_sequences: '{unknown[0]}' is not a '{TRAIN_CATEGORY}' sequence of sequences.json; "
+                f"val_sequences: '{unknown[0]}' is not a '{TRAIN_CATEGORY}' sequence of {source}; "
                 f"choose among {pool[:8]}{'...' if len(pool) > 8 else ''}"
             )
         if len(val) >= len(pool):
