@@ -191,6 +191,8 @@ def test_fit_radar_dgcnn_with_the_nuscenes_data_config(env, tmp_path, cli_env):
             "2",
             "--trainer.limit_val_batches",
             "1",
+            "--trainer.check_val_every_n_epoch",
+            "1",
             "--trainer.enable_progress_bar",
             "false",
             "--run.root",

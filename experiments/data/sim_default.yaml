@@ -12,6 +12,7 @@
 class_path: radar_pyg.data.RadarDataModule
 init_args:
   root: null                # null: the built-in simulated data (made on first use)
+  builtin: sim-default      # which built-in dataset (the nuScenes piece sets sim-nuscenes-default)
   mapping: radarscenes_thesis
   num_points: 1024
   train_selection: proxy    # label-free, as at validation/test

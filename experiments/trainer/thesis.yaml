@@ -4,3 +4,4 @@ accelerator: auto          # a GPU when there is one
 max_epochs: 30
 limit_train_batches: null  # every training window, every epoch
 log_every_n_steps: 50
+check_val_every_n_epoch: 1  # validation after every epoch (the F1-per-epoch curves of thesis Figs. 5.7-5.8)

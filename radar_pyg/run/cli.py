@@ -253,6 +253,7 @@ class RadarCLI(LightningCLI):
                     monitor=None,
                     save_top_k=1,
                     enable_version_counter=False,
+                    save_on_train_epoch_end=True,  # every epoch, also when validation runs less often
                 )
             )
         return trainer
