@@ -99,3 +99,21 @@ def test_fit_can_test_the_last_checkpoint(tiny, cli_env):
     assert float([r for r in rows if r.get("test/f1_macro")][-1]["test/f1_macro"]) == pytest.approx(
         cli.results["test"]["f1_macro"]
     )
+
+
+def test_the_sanity_check_chooses_no_operating_point(tiny, cli_env):
+    torch.set_num_threads(1)
+    cli = fit(
+        tiny,
+        "oppoint_sanity",
+        "--trainer.max_epochs",
+        "1",
+        "--trainer.check_val_every_n_epoch",
+        "2",  # no validation epoch: only Lightning's sanity check sees val batches
+        "--model.operating_point",
+        "val",
+        "--run.test_checkpoint",
+        "last",
+    )
+    ckpt = torch.load(cli.results["checkpoint"], map_location="cpu", weights_only=False)
+    assert ckpt["static_threshold"] is None and "test/static_threshold" not in cli.results["logged_metrics"]

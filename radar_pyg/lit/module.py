@@ -274,17 +274,18 @@ class PointClassifier(LightningModule):
     def on_validation_epoch_start(self) -> None:
         self._val_rows = []
 
-    def _choose_operating_point(self) -> None:
-        """Choose t on this epoch's validation detections; score them at t (``val_metrics``)."""
+    def _choose_operating_point(self, choose: bool = True) -> None:
+        """Choose t on this epoch's validation detections (``choose``) and score them at t."""
         if not self._val_rows:
             return
         probs = torch.cat([p for p, _ in self._val_rows])
         target = torch.cat([t for _, t in self._val_rows])
         self._val_rows = []
         static = self._static_class()
-        self.static_threshold, table = choose_static_threshold(probs, target, static)
-        self.log("val/f1_macro_argmax", float(table[0][1]))
-        self.log("val/static_threshold", -1.0 if self.static_threshold is None else float(self.static_threshold))
+        if choose:
+            self.static_threshold, table = choose_static_threshold(probs, target, static)
+            self.log("val/f1_macro_argmax", float(table[0][1]))
+            self.log("val/static_threshold", -1.0 if self.static_threshold is None else float(self.static_threshold))
         device = self.val_metrics["f1_macro"].device
         self.val_metrics.update(static_decision(probs, static, self.static_threshold).to(device), target.to(device))
 
@@ -296,7 +297,8 @@ class PointClassifier(LightningModule):
 
     def on_validation_epoch_end(self) -> None:
         if self.hparams.operating_point == "val":
-            self._choose_operating_point()
+            # the few batches of Lightning's sanity check score at the current t, choose nothing
+            self._choose_operating_point(choose=not (self._trainer is not None and self.trainer.sanity_checking))
         values = self._log_metrics("val")
         self.val_confusion_matrix = values["confusion_matrix"]
         self.val_f1_per_class = values["f1_per_class"]
