@@ -177,7 +177,9 @@ class RadarScenesWindows(Dataset):
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
     # ------------------------------------------------------------------ processing
-    def _prepare(self, force_reload: bool) -> None:
+    def _open_cache(self) -> None:
+        """Create the cache folder (one-line error if it cannot be), write its ``params.json``
+        once, remove temp files of interrupted runs."""
         try:
             self.cache_path.mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -190,6 +192,9 @@ class RadarScenesWindows(Dataset):
         if not params_file.exists():
             atomic_write_bytes(params_file, json.dumps(self.params, indent=1).encode())
         remove_stale_temps(self.cache_path)
+
+    def _prepare(self, force_reload: bool) -> None:
+        self._open_cache()
         jobs = []
         for name in self.sequence_names:
             raw = raw_key(self.radarscenes.data_dir, name)

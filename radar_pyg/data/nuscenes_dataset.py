@@ -20,7 +20,6 @@ without any table change is not noticed: pass ``force_reload=True``).
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
@@ -30,7 +29,6 @@ import numpy as np
 from torch_geometric.data import Data, Dataset
 
 import radar_pyg
-from radar_pyg._atomic import atomic_write_bytes, remove_stale_temps
 from radar_pyg._validate import check_int, check_real
 from radar_pyg.classes import ClassMapping, get_mapping
 from radar_pyg.data.cache import (
@@ -44,7 +42,6 @@ from radar_pyg.data.cache import (
 )
 from radar_pyg.data.dataset import RadarScenesWindows
 from radar_pyg.data.processing import run_jobs
-from radar_pyg.io.errors import DatasetFormatError
 
 
 def tables_key(table_root: Path) -> str:
@@ -134,18 +131,7 @@ class NuScenesWindows(RadarScenesWindows):
     def _prepare(self, force_reload: bool) -> None:
         from radar_pyg.io.nuscenes import scene_plan
 
-        try:
-            self.cache_path.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise DatasetFormatError(
-                self.cache_path,
-                f"cannot create the cache folder ({err.strerror})",
-                "pass a writable cache_dir or set $RADAR_PYG_CACHE",
-            ) from None
-        params_file = self.cache_path / "params.json"
-        if not params_file.exists():
-            atomic_write_bytes(params_file, json.dumps(self.params, indent=1).encode())
-        remove_stale_temps(self.cache_path)
+        self._open_cache()
         raw = tables_key(self.nuscenes.table_root)
         jobs = []
         for name in self.sequence_names:
