@@ -117,3 +117,12 @@ def test_the_sanity_check_chooses_no_operating_point(tiny, cli_env):
     )
     ckpt = torch.load(cli.results["checkpoint"], map_location="cpu", weights_only=False)
     assert ckpt["static_threshold"] is None and "test/static_threshold" not in cli.results["logged_metrics"]
+
+
+def test_unknown_operating_point_and_test_checkpoint_are_one_line_errors(tiny, cli_env):
+    from radar_pyg.lit import PointClassifier
+
+    with pytest.raises(ValueError, match="operating_point='best' must be one of"):
+        PointClassifier(torch.nn.Linear(2, 6), 6, operating_point="best")
+    with pytest.raises(SystemExit):
+        fit(tiny, "badckpt", "--run.test_checkpoint", "first")
