@@ -167,6 +167,19 @@ def test_bad_input_is_one_error_line(tiny_bench, capsys, tmp_path):
     assert "seeds=[0]" in line and "another --out" in line
 
 
+def test_a_folder_another_runner_holds_is_refused_and_left_as_it_was(tiny_bench, capsys):
+    from radar_pyg.benchmark.manifest import folder_lock
+
+    out = tiny_bench["out"]
+    before = (out / "manifest.json").read_bytes()
+    with folder_lock(out):  # as a runner that is still running would hold it
+        line = _one_error_line(capsys, tiny_bench["argv"])
+    assert "another benchmark runner (pid" in line and "another --out" in line
+    assert (out / "manifest.json").read_bytes() == before
+    with folder_lock(out):  # released: the next runner takes it
+        pass
+
+
 def test_methods_and_data_resolve_to_configs_and_pieces(tiny_bench, tmp_path):
     m = resolve_method("radar_dgcnn", tiny_bench["experiments"])
     assert m.entry is FIT and m.data_key == "data" and m.config.endswith("radar_dgcnn.yaml")

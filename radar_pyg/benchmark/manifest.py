@@ -14,13 +14,14 @@ checkpoint a resumed job started from), ``returncode``, ``log``, ``run_dir``, ``
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
 import subprocess
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 from radar_pyg._atomic import atomic_write_bytes
 from radar_pyg.benchmark.methods import REPO, BenchmarkError
@@ -109,3 +110,38 @@ def check_same_settings(out: str | os.PathLike, old: dict[str, Any], new: dict[s
                 f"{manifest_path(out)}: method '{name}' was {a['methods'][name]['config']}, now {method['config']}; "
                 "give another --out or another method name"
             )
+
+
+LOCK = "runner.lock"
+"""``<out>/runner.lock``: held (``flock``, exclusive) by the runner that uses the folder; holds its pid."""
+
+
+@contextlib.contextmanager
+def folder_lock(out: Path) -> Iterator[None]:
+    """Hold ``<out>/runner.lock`` while the block runs; a folder another runner holds is a
+    :class:`BenchmarkError` naming its pid. The kernel drops the lock when the holder ends
+    (killed too), so a stale file never blocks. Where ``fcntl`` is missing (Windows), no lock."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    path = Path(out) / LOCK
+    with open(path, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "?"
+            raise BenchmarkError(
+                f"{out}: another benchmark runner (pid {holder}) is using this folder; "
+                "wait for it to end (it resumes from where it stands) or give another --out"
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

@@ -5,7 +5,8 @@
 1. checks the inputs before anything runs (each method's config, data and overrides are
    parsed and instantiated by :class:`radar_pyg.run.RadarCLI` without a run; ``folds`` must
    not exceed the data's sequences): a bad one is a one-line :class:`BenchmarkError`;
-2. writes ``<out>/manifest.json`` (:mod:`radar_pyg.benchmark.manifest`; a folder that holds
+2. locks ``<out>`` (a second runner on the same folder is refused while the first runs) and
+   writes ``<out>/manifest.json`` (:mod:`radar_pyg.benchmark.manifest`; a folder that holds
    another benchmark's settings is refused);
 3. runs the jobs (:mod:`radar_pyg.benchmark.jobs`) on a launcher
    (:mod:`radar_pyg.benchmark.launchers`): a done job (``results.json``) is skipped, an
@@ -218,6 +219,11 @@ def run_benchmark(spec: BenchmarkSpec) -> dict:
         return {"settings": spec.settings(), "jobs": {}}
     out = Path(spec.out)
     out.mkdir(parents=True, exist_ok=True)
+    with mf.folder_lock(out):  # one runner per folder: two would run the same jobs and race on the manifest
+        return _run_in(out, spec)
+
+
+def _run_in(out: Path, spec: BenchmarkSpec) -> dict:
     old = mf.read_manifest(out)
     new = {"settings": spec.settings()}
     if old is not None:
