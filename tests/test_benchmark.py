@@ -224,6 +224,52 @@ def test_stop_all_stops_running_jobs_and_no_queued_job_starts(tmp_path):
     assert done["returncode"] == 0 and done["last_line"] == "ok"
 
 
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "State:\tZ" not in state  # a zombie has ended (its new parent may not reap it at once)
+
+
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="the parent-death signal is Linux's")
+def test_a_job_ends_when_its_runner_is_killed(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from radar_pyg.benchmark.methods import REPO
+
+    log = tmp_path / "job.log"
+    job = "import os, time; print('pid', os.getpid(), flush=True); time.sleep(120)"
+    runner = (
+        "import sys; from radar_pyg.benchmark.jobs import run_command; "
+        f"run_command([sys.executable, '-c', {job!r}], {str(log)!r}, {{}}, '.')"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", runner], env={**os.environ, "PYTHONPATH": str(REPO)})
+    pid = None
+    for _ in range(600):  # until the job is up
+        lines = [ln for ln in (log.read_text().splitlines() if log.exists() else []) if ln.startswith("pid ")]
+        if lines:
+            pid = int(lines[0].split()[1])
+            break
+        time.sleep(0.05)
+    try:
+        assert pid is not None and _alive(pid)
+        proc.send_signal(signal.SIGKILL)  # no handler, no finally: only the kernel can stop the job
+        proc.wait(timeout=10)
+        for _ in range(200):
+            if not _alive(pid):
+                break
+            time.sleep(0.05)
+        assert not _alive(pid)
+    finally:
+        if pid is not None and _alive(pid):
+            os.kill(pid, signal.SIGKILL)
+
+
 def test_job_commands_own_the_fold_seed_and_run_folder(tmp_path):
     from radar_pyg.benchmark.jobs import Job
     from radar_pyg.benchmark.methods import DataChoice, Method

@@ -118,11 +118,34 @@ _LIVE_LOCK = threading.Lock()
 _STOPPING = threading.Event()
 
 
+def _parent_death_signal():
+    """A ``preexec_fn`` (Linux) that asks the kernel to SIGTERM the job when the thread that
+    started it dies, i.e. when the runner dies, even by SIGKILL (``prctl(PR_SET_PDEATHSIG)``):
+    no job outlives its runner and writes into a folder the next runner resumes. None elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    parent = os.getpid()
+
+    def set_signal() -> None:  # in the child, between fork and exec
+        prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+        if os.getppid() != parent:  # the runner died before the call
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    return set_signal
+
+
 def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str) -> dict:
     """Run ``cmd`` with stdout and stderr into ``log`` (appended); returns ``returncode``,
     ``seconds`` (wall), ``cpu_seconds`` (the child's user + sys) and the log's last line.
     Module-level and picklable: submitit runs it on the node. The process is registered
-    until it ends, so :func:`stop_all` can stop it."""
+    until it ends, so :func:`stop_all` can stop it, and gets SIGTERM if the runner dies
+    (:func:`_parent_death_signal`)."""
     Path(log).parent.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
     with open(log, "a") as fh:
@@ -131,7 +154,9 @@ def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str) -> 
         with _LIVE_LOCK:
             if _STOPPING.is_set():  # the runner is stopping: do not start
                 return {"returncode": None, "seconds": None, "cpu_seconds": None, "last_line": "not started"}
-            process = subprocess.Popen(list(cmd), stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=cwd)
+            process = subprocess.Popen(
+                list(cmd), stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=cwd, preexec_fn=_parent_death_signal()
+            )
             _LIVE.add(process)
         try:
             _, status, usage = os.wait4(process.pid, 0)
