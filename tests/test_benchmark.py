@@ -8,10 +8,12 @@ paired comparison against radar_dgcnn is exercised. Every job is a real ``python
 
 from __future__ import annotations
 
+import calendar
 import csv
 import json
 import math
 import statistics
+import time
 from pathlib import Path
 
 import pytest
@@ -68,6 +70,11 @@ def test_two_methods_two_folds_complete_with_cross_validation_by_sequence(tiny_b
         assert not tested[0] & tested[1] and tested[0] | tested[1] == set(SEQUENCES)
         cfg = yaml.safe_load((out / "runs" / method / "fold1-seed0" / "config.yaml").read_text())
         assert cfg["data"]["init_args"]["test_fold"] == 1 and cfg["seed_everything"] == 0
+    # the runner processed the fresh cache before the benchmark started (its manifest's "started",
+    # to the second), not the jobs (each takes seconds to start)
+    started = calendar.timegm(time.strptime(manifest["started"], "%Y-%m-%dT%H:%M:%SZ"))
+    metas = list((tiny_bench["base"] / "cache").rglob("meta.json"))
+    assert len(metas) >= len(SEQUENCES) and all(m.stat().st_mtime < started + 1.0 for m in metas)
 
 
 def test_tables_agree_with_the_runs_results_json(tiny_bench):
@@ -199,7 +206,6 @@ def test_methods_and_data_resolve_to_configs_and_pieces(tiny_bench, tmp_path):
 def test_stop_all_stops_running_jobs_and_no_queued_job_starts(tmp_path):
     import sys
     import threading
-    import time
 
     from radar_pyg.benchmark.jobs import allow_starts, run_command, stop_all
 
@@ -238,7 +244,6 @@ def test_a_job_ends_when_its_runner_is_killed(tmp_path):
     import signal
     import subprocess
     import sys
-    import time
 
     from radar_pyg.benchmark.methods import REPO
 

@@ -4,7 +4,8 @@
 
 1. checks the inputs before anything runs (each method's config, data and overrides are
    parsed and instantiated by :class:`radar_pyg.run.RadarCLI` without a run; ``folds`` must
-   not exceed the data's sequences): a bad one is a one-line :class:`BenchmarkError`;
+   not exceed the data's sequences): a bad one is a one-line :class:`BenchmarkError`; with
+   the local launcher it then processes each method's data once (``prepare_data``);
 2. locks ``<out>`` (a second runner on the same folder is refused while the first runs) and
    writes ``<out>/manifest.json`` (:mod:`radar_pyg.benchmark.manifest`; a folder that holds
    another benchmark's settings is refused);
@@ -125,20 +126,25 @@ def count_sequences(datamodule) -> tuple[int, str]:
     return len(json.loads(path.read_text())["sequences"]), str(path)
 
 
-def check_inputs(spec: BenchmarkSpec) -> None:
+def check_inputs(spec: BenchmarkSpec, prepare: bool = False) -> None:
     """Parse and instantiate each radar_pyg.fit method as its job would (no run), and check the folds.
 
-    A config or override RadarCLI refuses ends the run with RadarCLI's own one-line error (exit 2)."""
+    A config or override RadarCLI refuses ends the run with RadarCLI's own one-line error (exit 2).
+    ``prepare``: also run each data module's ``prepare_data`` (the processed-window cache) here,
+    once, before the jobs start, so that jobs running side by side do not each process the
+    same data (each would, the atomic cache keeping one result)."""
     from radar_pyg.benchmark.quiet import quiet_lightning
     from radar_pyg.run import RadarCLI
 
     with quiet_lightning():
         for method in spec.methods:
             if method.entry.module == "radar_pyg.fit":  # other entry points check their options in their job
-                _check_method(spec, method, RadarCLI)
+                datamodule = _check_method(spec, method, RadarCLI)
+                if prepare and hasattr(datamodule, "prepare_data"):
+                    datamodule.prepare_data()
 
 
-def _check_method(spec: BenchmarkSpec, method: Method, cli_class) -> None:
+def _check_method(spec: BenchmarkSpec, method: Method, cli_class):
     args = ["--config", method.config, *method.entry.data_args(method.data_key, spec.data.piece, spec.data.root)]
     cli = cli_class(
         args=[*args, *method.entry.defaults, *spec.overrides, "--run.threads", str(spec.threads)], run=False
@@ -151,6 +157,7 @@ def _check_method(spec: BenchmarkSpec, method: Method, cli_class) -> None:
                 f"--folds {spec.folds}: {where} has {n} sequences; cross-validation by sequence needs "
                 f"2..{n} folds (or --folds official)"
             )
+    return datamodule
 
 
 class Progress:
@@ -209,8 +216,8 @@ def run_benchmark(spec: BenchmarkSpec) -> dict:
     check_overrides(spec.overrides, spec.methods)
     if spec.jobs < 1:
         raise BenchmarkError(f"--jobs {spec.jobs}: must be >= 1")
-    if spec.check_inputs:
-        check_inputs(spec)
+    if spec.check_inputs:  # local jobs: the data processed here, once (submitit: in the jobs, on their nodes)
+        check_inputs(spec, prepare=not spec.dry_run and spec.launcher == "local")
     if spec.dry_run:
         for job in spec.job_list():
             state = job.state()
