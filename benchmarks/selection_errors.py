@@ -4,8 +4,9 @@ For the test predictions of a run folder (``predictions.csv``, every test detect
 the same config's test windows (the data module's evaluation transform, so the same
 ``num_points`` and ``FixedPoints`` selection as the run), each detection is put in one of
 four cells: **kept** (one of the ``num_points`` points the model saw) or **dropped** (scored
-by its nearest kept point), and **moving** (``|vr_compensated| >= 0.2`` m/s, the label-free
-rule of the selection, ``FixedPoints(mode="proxy")``) or **slow**. Per true class and cell:
+by its nearest kept point), and **moving** (``|vr_compensated| >=`` the selection's own
+``proxy_threshold``, 0.2 m/s by default: the label-free rule of ``FixedPoints(mode="proxy")``)
+or **slow**. Per true class and cell:
 the number of detections and the share of each predicted class (the row of the confusion
 matrix restricted to the cell), so one sees, e.g., whether a class's errors come from points
 the selection dropped (a selection problem) or from points the model saw (a model problem).
@@ -13,7 +14,7 @@ the selection dropped (a selection problem) or from points the model saw (a mode
     python benchmarks/selection_errors.py --config experiments/radar_dgcnn.yaml --run RUN [--classes Pedestrian,...]
 
 ``RUN`` is the run folder (it holds ``predictions.csv``); give the config and overrides the
-run was trained with (``RUN/config.yaml`` works). Prints one JSON object.
+run was trained with (e.g. ``--data experiments/data/nuscenes.yaml``). Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -25,8 +26,7 @@ from collections import Counter
 from pathlib import Path
 
 from radar_pyg.run.cli import RadarCLI
-
-MOVING = 0.2  # m/s: FixedPoints(mode="proxy")'s default proxy_threshold
+from radar_pyg.transforms import FixedPoints
 
 
 def window_cells(datamodule) -> dict[tuple[str, int], tuple[set, dict]]:
@@ -44,9 +44,16 @@ def window_cells(datamodule) -> dict[tuple[str, int], tuple[set, dict]]:
     return out
 
 
-def cells(predictions: Path, windows: dict, classes: set | None) -> dict:
+def moving_threshold(datamodule) -> float:
+    """The ``proxy_threshold`` (m/s) of the evaluation transform's ``FixedPoints``."""
+    return next(t.proxy_threshold for t in datamodule.eval_transform.transforms if isinstance(t, FixedPoints))
+
+
+def cells(predictions: Path, windows: dict, classes: set | None, moving: float = 0.2) -> dict:
     counts: Counter = Counter()
-    for row in csv.DictReader(open(predictions, newline="")):
+    with open(predictions, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for row in rows:
         if classes and row["true"] not in classes:
             continue
         key = (row["sequence"], int(row["window"]))
@@ -54,7 +61,7 @@ def cells(predictions: Path, windows: dict, classes: set | None) -> dict:
             raise SystemExit(f"{predictions}: window {key} is not a test window of this config; give the run's config")
         kept, speed = windows[key]
         det = int(row["det_index"])
-        cell = ("kept" if det in kept else "dropped") + ("/moving" if speed.get(det, 0.0) >= MOVING else "/slow")
+        cell = ("kept" if det in kept else "dropped") + ("/moving" if speed.get(det, 0.0) >= moving else "/slow")
         counts[(row["true"], cell, row["pred"])] += 1
     table: dict = {}
     for (true, cell, pred), n in counts.items():
@@ -87,8 +94,9 @@ def main() -> None:
     dm.prepare_data()
     dm.setup("test")
     classes = set(args.classes.split(",")) if args.classes else None
-    out = {"run": str(args.run), "moving_threshold_mps": MOVING, "num_points": dm.num_points}
-    out["by_true_class"] = cells(predictions, window_cells(dm), classes)
+    moving = moving_threshold(dm)
+    out = {"run": str(args.run), "moving_threshold_mps": moving, "num_points": dm.num_points}
+    out["by_true_class"] = cells(predictions, window_cells(dm), classes, moving)
     print(json.dumps(out, indent=2))
 
 
