@@ -50,7 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cpus", type=int, default=os.cpu_count() or 1, help="cores to share among the jobs")
     p.add_argument("--launcher", choices=("local", "submitit"), default="local", help="where the jobs run")
     p.add_argument("--timeout_min", type=int, default=24 * 60, help="submitit: time limit of a job (min)")
-    p.add_argument("--gpus_per_job", type=int, default=0, help="submitit: GPUs of a job (DDP: --trainer.devices N)")
+    p.add_argument("--gpus_per_job", type=int, default=0, help="submitit: GPUs per node of a job (one DDP rank each)")
+    p.add_argument("--nodes_per_job", type=int, default=1, help="submitit: nodes of a job (one DDP fit over all)")
+    p.add_argument(
+        "--tasks_per_node", type=int, default=None, help="submitit: DDP ranks a node (default: one per GPU, else 1)"
+    )
     p.add_argument("--partition", default=None, help="submitit: SLURM partition")
     p.add_argument("--experiments", default=str(EXPERIMENTS), help="folder the method names are looked up in")
     p.add_argument("--no_tables", action="store_true", help="run the jobs only")
@@ -130,6 +134,8 @@ def parse_spec(argv: Optional[Sequence[str]] = None) -> BenchmarkSpec:
         cpus=args.cpus,
         timeout_min=args.timeout_min,
         gpus_per_job=args.gpus_per_job,
+        nodes_per_job=args.nodes_per_job,
+        tasks_per_node=args.tasks_per_node,
         partition=args.partition,
         tables=not args.no_tables,
         dry_run=args.dry_run,

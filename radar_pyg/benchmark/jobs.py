@@ -93,13 +93,58 @@ class Job:
 
 
 def job_environment(threads: int) -> dict[str, str]:
-    """The environment of a job: this one, ``OMP_NUM_THREADS`` = ``threads`` and this radar_pyg first on the path."""
+    """What a job changes in the environment it runs in: ``OMP_NUM_THREADS`` = ``threads`` and
+    this radar_pyg first on ``PYTHONPATH``. :func:`run_command` applies it to the environment of
+    the process that runs the job (on a SLURM node: SLURM's own variables, ``CUDA_VISIBLE_DEVICES``)."""
+    return {"OMP_NUM_THREADS": str(threads), "PYTHONPATH": str(REPO)}
+
+
+def task_rank() -> tuple[int, dict[str, str]]:
+    """``(rank, variables)`` of this process as a task of a job with several (DDP ranks, one
+    process each; :mod:`radar_pyg.benchmark.launchers`):
+
+    * under ``srun`` (a submitit SLURM job): ``SLURM_PROCID``, and no variables: Lightning's
+      ``SLURMEnvironment`` reads SLURM's own (``SLURM_NTASKS``, ``SLURM_NODEID``, ``SLURM_LOCALID``,
+      ``SLURM_NODELIST``, ``SLURM_JOB_ID``) and checks them against ``--trainer.num_nodes`` and
+      ``--trainer.devices``;
+    * under submitit's local executor with several tasks (one node): its global rank, and the
+      variables of Lightning's ``LightningEnvironment`` for processes started by another launcher
+      (``MASTER_ADDR``, ``MASTER_PORT`` from the job id, ``WORLD_SIZE``, ``NODE_RANK``, ``LOCAL_RANK``);
+    * else ``(0, {})``: one process, Lightning starts any others itself.
+    """
+    if "SLURM_PROCID" in os.environ and "SLURM_NTASKS" in os.environ:
+        return int(os.environ["SLURM_PROCID"]), {}
+    if int(os.environ.get("SUBMITIT_LOCAL_NTASKS", "1")) > 1:
+        import submitit
+
+        job = submitit.JobEnvironment()
+        port = 20000 + sum(map(ord, str(job.job_id))) * 7919 % 40000
+        return job.global_rank, {
+            "MASTER_ADDR": "127.0.0.1",
+            "MASTER_PORT": str(port),
+            "WORLD_SIZE": str(job.num_tasks),
+            "NODE_RANK": str(job.node),
+            "LOCAL_RANK": str(job.local_rank),
+        }
+    return 0, {}
+
+
+def child_environment(updates: dict[str, str], task: dict[str, str]) -> dict[str, str]:
+    """This process's environment with ``updates`` (:func:`job_environment`; ``PYTHONPATH`` put
+    first) and ``task`` (:func:`task_rank`); a run folder or DDP rank of the process itself is
+    not inherited."""
     env = dict(os.environ)
-    env["OMP_NUM_THREADS"] = str(threads)
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO), *filter(None, [env.get("PYTHONPATH")])])
     env.pop("RADAR_PYG_RUN_DIR", None)  # never inherit a run folder
     env.pop("LOCAL_RANK", None)
+    for key, value in updates.items():
+        env[key] = os.pathsep.join([value, *filter(None, [env.get(key)])]) if key == "PYTHONPATH" else value
+    env.update(task)
     return env
+
+
+def rank_log(log: str, rank: int) -> str:
+    """The log of task ``rank`` of a job: ``log`` for rank 0, ``<stem>.rank<r>.log`` beside it."""
+    return log if rank == 0 else str(Path(log).with_suffix(f".rank{rank}.log"))
 
 
 def prepare_run_dir(job: Job) -> Optional[str]:
@@ -140,12 +185,19 @@ def _parent_death_signal():
     return set_signal
 
 
-def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str) -> dict:
+def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str, all_tasks: bool = True) -> dict:
     """Run ``cmd`` with stdout and stderr into ``log`` (appended); returns ``returncode``,
-    ``seconds`` (wall), ``cpu_seconds`` (the child's user + sys) and the log's last line.
-    Module-level and picklable: submitit runs it on the node. The process is registered
-    until it ends, so :func:`stop_all` can stop it, and gets SIGTERM if the runner dies
-    (:func:`_parent_death_signal`)."""
+    ``seconds`` (wall), ``cpu_seconds`` (the child's user + sys), the log's last line and the
+    task's ``rank``. ``env``: :func:`job_environment`'s changes to this process's environment
+    (:func:`child_environment`). Module-level and picklable: submitit runs it on the node, in
+    every task of the job; task ``r`` > 0 (:func:`task_rank`) logs to :func:`rank_log` and, when
+    not ``all_tasks`` (a command that is not a DDP fit), returns at once with status 0. The
+    process is registered until it ends, so :func:`stop_all` can stop it, and gets SIGTERM if
+    the runner dies (:func:`_parent_death_signal`)."""
+    rank, task = task_rank()
+    if rank and not all_tasks:
+        return {"returncode": 0, "seconds": 0.0, "cpu_seconds": 0.0, "last_line": "not run on this task", "rank": rank}
+    log = rank_log(log, rank)
     Path(log).parent.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
     with open(log, "a") as fh:
@@ -155,7 +207,12 @@ def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str) -> 
             if _STOPPING.is_set():  # the runner is stopping: do not start
                 return {"returncode": None, "seconds": None, "cpu_seconds": None, "last_line": "not started"}
             process = subprocess.Popen(
-                list(cmd), stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=cwd, preexec_fn=_parent_death_signal()
+                list(cmd),
+                stdout=fh,
+                stderr=subprocess.STDOUT,
+                env=child_environment(env, task),
+                cwd=cwd,
+                preexec_fn=_parent_death_signal(),
             )
             _LIVE.add(process)
         try:
@@ -170,6 +227,7 @@ def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str) -> 
         "seconds": time.monotonic() - start,
         "cpu_seconds": usage.ru_utime + usage.ru_stime,
         "last_line": lines[-1] if lines else "",
+        "rank": rank,
     }
 
 

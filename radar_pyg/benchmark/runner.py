@@ -40,7 +40,14 @@ from radar_pyg.benchmark.jobs import (
     run_command,
     stop_all,
 )
-from radar_pyg.benchmark.methods import REPO, BenchmarkError, DataChoice, Method
+from radar_pyg.benchmark.launchers import (
+    LocalLauncher,
+    check_distribution,
+    distributed_overrides,
+    submitit_launcher,
+    task_results,
+)
+from radar_pyg.benchmark.methods import FIT, REPO, BenchmarkError, DataChoice, Method
 
 RESERVED = (
     "--run.root",
@@ -70,6 +77,8 @@ class BenchmarkSpec:
     cpus: int = field(default_factory=lambda: os.cpu_count() or 1)
     timeout_min: int = 24 * 60
     gpus_per_job: int = 0
+    nodes_per_job: int = 1
+    tasks_per_node: Optional[int] = None  # None: one per GPU (gpus_per_job), else 1
     partition: Optional[str] = None
     submitit_cluster: Optional[str] = None
     check_inputs: bool = True
@@ -79,6 +88,18 @@ class BenchmarkSpec:
     @property
     def threads(self) -> int:
         return max(1, self.cpus // max(1, self.jobs))
+
+    @property
+    def tasks(self) -> int:
+        """Tasks (DDP ranks) per node of a job."""
+        return self.tasks_per_node if self.tasks_per_node is not None else max(1, self.gpus_per_job)
+
+    def job_overrides(self, method: Method) -> list[str]:
+        """The user's overrides, then (a fit over several tasks) the DDP trainer options."""
+        if method.entry is not FIT:
+            return list(self.overrides)
+        extra = distributed_overrides(self.nodes_per_job, self.tasks, self.gpus_per_job, self.overrides)
+        return [*self.overrides, *extra]
 
     def settings(self) -> dict:
         return {
@@ -216,12 +237,15 @@ def run_benchmark(spec: BenchmarkSpec) -> dict:
     check_overrides(spec.overrides, spec.methods)
     if spec.jobs < 1:
         raise BenchmarkError(f"--jobs {spec.jobs}: must be >= 1")
+    check_distribution(spec.launcher, spec.nodes_per_job, spec.tasks, spec.overrides)
     if spec.check_inputs:  # local jobs: the data processed here, once (submitit: in the jobs, on their nodes)
         check_inputs(spec, prepare=not spec.dry_run and spec.launcher == "local")
     if spec.dry_run:
         for job in spec.job_list():
             state = job.state()
-            cmd = job.command(spec.data, spec.overrides, spec.threads, spec.split_seed, state == "resume")
+            cmd = job.command(
+                spec.data, spec.job_overrides(job.method), spec.threads, spec.split_seed, state == "resume"
+            )
             print(f"{job.key}: {state}\n  " + " ".join(cmd[1:] if state != "done" else ["(skipped)"]), flush=True)
         return {"settings": spec.settings(), "jobs": {}}
     out = Path(spec.out)
@@ -265,10 +289,13 @@ def _run_in(out: Path, spec: BenchmarkSpec) -> dict:
             if manifest["jobs"][job.key]["status"] == "skipped":
                 continue
             resume = prepare_run_dir(job)
-            cmd = job.command(spec.data, spec.overrides, spec.threads, spec.split_seed, resume is not None)
+            cmd = job.command(
+                spec.data, spec.job_overrides(job.method), spec.threads, spec.split_seed, resume is not None
+            )
             entry = manifest["jobs"][job.key]
             entry.update(status="queued", started=None, resumed_from=resume, command=cmd)
-            running[job.key] = launcher.submit(run_command, cmd, str(job.log), env, str(REPO))
+            all_tasks = job.method.entry is FIT  # a DDP fit on every task; anything else on task 0
+            running[job.key] = launcher.submit(run_command, cmd, str(job.log), env, str(REPO), all_tasks)
         mf.write_manifest(out, manifest)
         progress.show()
         while running:
@@ -338,10 +365,18 @@ def _started(handle) -> bool:
 
 def _record(entry: dict, handle, progress: Progress) -> None:
     try:
-        result = handle.result()
+        results = task_results(handle)
+        result = results[0]
         if result["returncode"] is None:  # stopped before it started
             entry["status"] = "pending"
             return
+        failed = [r for r in results[1:] if r["returncode"] != 0]
+        if failed:  # a rank of a DDP job failed: the job failed (task 0's times kept)
+            result = {
+                **result,
+                "returncode": failed[0]["returncode"],
+                "last_line": f"task {failed[0].get('rank')}: {failed[0]['last_line']}",
+            }
     except Exception as err:  # the launcher lost the job (submitit: killed, timed out)
         result = {"returncode": -1, "seconds": None, "cpu_seconds": None, "last_line": f"{type(err).__name__}: {err}"}
     done = result["returncode"] == 0 and Path(entry["run_dir"], "results.json").is_file()
@@ -352,8 +387,6 @@ def _record(entry: dict, handle, progress: Progress) -> None:
 
 
 def _launcher(spec: BenchmarkSpec):
-    from radar_pyg.benchmark.launchers import LocalLauncher, submitit_launcher
-
     if spec.launcher == "local":
         return LocalLauncher(spec.jobs)
     if spec.launcher == "submitit":
@@ -364,5 +397,7 @@ def _launcher(spec: BenchmarkSpec):
             gpus_per_node=spec.gpus_per_job,
             partition=spec.partition,
             cluster=spec.submitit_cluster,
+            nodes=spec.nodes_per_job,
+            tasks_per_node=spec.tasks,
         )
     raise BenchmarkError(f"--launcher {spec.launcher}: choose local or submitit")
