@@ -229,6 +229,38 @@ def test_train_is_augmented_and_eval_is_deterministic(root, cache):
     assert "mode='label'" in repr(dm.train_transform) and "mode='proxy'" in repr(dm.eval_transform)
 
 
+def test_in_memory_training_windows_are_read_once_and_batches_stay_the_same(root, cache, monkeypatch):
+    from radar_pyg.data import dataset as dataset_module
+
+    reads = []
+    load = dataset_module.load_window
+    monkeypatch.setattr(dataset_module, "load_window", lambda path: reads.append(path) or load(path))
+
+    def two_epochs(dm):
+        torch.manual_seed(0)
+        return [b for _ in range(2) for b in dm.train_dataloader()]
+
+    files, memory = (two_epochs(make_dm(root, cache, in_memory=flag)) for flag in (False, True))
+    n_train = len(make_dm(root, cache).subsets["train"])
+    assert len(reads) == 2 * n_train + n_train  # from files: every epoch; in memory: once
+    assert len(files) == len(memory) > 0
+    for a, b in zip(files, memory):  # the same random augmentation and selection, bit for bit
+        assert a.keys() == b.keys()
+        for key in ("x", "pos", "y", "det_index", "edge_index", "edge_weight", "dropped_pos"):
+            assert torch.equal(a[key], b[key]), key
+        assert a.uuid == b.uuid
+    dm = make_dm(root, cache, in_memory=True)
+    train = dm.subsets["train"]
+    for _ in range(2):
+        train[0]  # transforms set attributes on what they get: the held window keeps its own
+    raw = train.indices()[0]
+    held, fresh = train._memory[raw], load(train.window_path(raw))
+    assert held.keys() == fresh.keys() and all(
+        torch.equal(held[k], fresh[k]) if torch.is_tensor(held[k]) else held[k] == fresh[k] for k in fresh.keys()
+    )
+    assert dm.subsets["val"]._memory is None and dm.subsets["test"]._memory is None
+
+
 def test_train_num_points_sets_only_the_training_windows(root, cache):
     dm = make_dm(root, cache, num_points=120, train_num_points=64)
     train = next(iter(dm.train_dataloader()))

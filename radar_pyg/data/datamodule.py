@@ -137,6 +137,10 @@ class RadarDataModule(LightningDataModule):
         gft_method: method of ``GraphFourierFeatures``.
         batch_size, num_workers: loaders (persistent workers when ``num_workers > 0``, one
             torch thread each; distributed val/test/predict: :class:`EvalDistributedSampler`).
+        in_memory: hold the *training* windows in memory after their first load
+            (:meth:`RadarScenesWindows.keep_in_memory`): each is read from the cache once per
+            fit instead of once per epoch (sim-default: ~0.3 GB for its 720 training windows;
+            each loader worker holds its own). Val / test read theirs at every pass.
         val_fraction, fold, num_folds, seed: the split (:func:`split_sequences`); ``seed``
             also seeds the evaluation FixedPoints.
         test_fold: cross-validation by sequence: fold ``test_fold`` of ``num_folds`` of all
@@ -176,6 +180,7 @@ class RadarDataModule(LightningDataModule):
         gft_method: str = "chebyshev",
         batch_size: int = 4,
         num_workers: int = 2,
+        in_memory: bool = False,
         val_fraction: float = 0.1,
         fold: int | None = None,
         num_folds: int = 5,
@@ -223,7 +228,7 @@ class RadarDataModule(LightningDataModule):
         self.num_points, self.train_num_points = num_points, train_num_points
         self.features, self.velocity = features, velocity
         self.standardize, self.radius, self.sigma, self.gft_method = standardize, radius, sigma, gft_method
-        self.batch_size, self.num_workers = batch_size, num_workers
+        self.batch_size, self.num_workers, self.in_memory = batch_size, num_workers, bool(in_memory)
         self.val_fraction, self.fold, self.num_folds, self.seed = val_fraction, fold, num_folds, seed
         if test_fold is not None and fold is not None:
             raise ValueError(
@@ -353,10 +358,12 @@ class RadarDataModule(LightningDataModule):
             self.feature_mean, self.feature_std = feature_mean_std(ds.feature_moments(train), self._assembler.features)
         train_tf, eval_tf = self.train_transform, self.eval_transform
         self.subsets = {
-            "train": ds.subset(train, transform=train_tf),
+            "train": ds.subset(train, transform=train_tf),  # held in memory below, when asked
             "val": ds.subset(self.splits["val"], transform=eval_tf),
             "test": ds.subset(self.splits["test"], transform=eval_tf),
         }
+        if self.in_memory:
+            self.subsets["train"].keep_in_memory()
 
     # ------------------------------------------------------------------ loaders
     def _loader(self, split: str, shuffle: bool):

@@ -281,8 +281,26 @@ class RadarScenesWindows(Dataset):
         name, k = self.locate(idx)
         return self._dirs[name] / f"{k:06d}.pt"
 
+    _memory: dict[int, Data] | None = None  # keep_in_memory(): raw index -> window as loaded
+
+    def keep_in_memory(self) -> "RadarScenesWindows":
+        """From now on, hold each window of this view in memory after its first load, and
+        return a shallow copy of it (``copy.copy``, as PyG's ``InMemoryDataset.get``) at every
+        access: ``transform`` may set and delete attributes of what it gets, never the held
+        window's (in-place edits of its tensors would reach it; radar_pyg's transforms make
+        none). Each window is read once instead of at every access (one epoch: every
+        training window once); memory: about the window files' size. Views made by
+        :meth:`subset` afterwards share what this one holds. Returns ``self``."""
+        self._memory = {}
+        return self
+
     def get(self, idx: int) -> Data:
-        return load_window(self.window_path(idx))
+        if self._memory is None:
+            return load_window(self.window_path(idx))
+        data = self._memory.get(idx)
+        if data is None:
+            data = self._memory[idx] = load_window(self.window_path(idx))
+        return copy.copy(data)
 
     # ------------------------------------------------------------------ sequences
     def indices_of(self, sequences: Iterable[str]) -> list[int]:
