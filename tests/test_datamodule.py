@@ -452,3 +452,35 @@ def test_odometry_mode_reaches_the_windows_and_their_cache(root, cache):
     assert interp.dataset.cache_path != index.dataset.cache_path
     with pytest.raises(ValueError, match="RadarDataModule: odometry must be one of 'interpolate', 'index'"):
         make_dm(root, cache, odometry="nearest")
+
+
+def test_repeat_factor_sampling_draws_windows_of_rare_classes_more_often(tmp_path):
+    from torch.utils.data import WeightedRandomSampler
+
+    from radar_pyg.data.sampling import class_presence, repeat_factors
+
+    rare = tmp_path / "radarscenes"  # the pedestrian of sequence_1 is a CAR: CAR in 3 of 9 train windows
+    categories = {"sequence_1": "train", "sequence_2": "train", "sequence_3": "train", "sequence_4": "validation"}
+    for i, (name, category) in enumerate(categories.items()):
+        radar, odo = make_sequence(n_scans=60, seed=i)
+        if name == "sequence_1":
+            radar["label_id"][radar["label_id"] == L.PEDESTRIAN] = L.CAR
+        write_sequence(rare, name, category, radar, odo)
+    write_sequences_json(rare, categories)
+    write_sensors_json(rare)
+    uniform = make_dm(rare, tmp_path / "cache", val_fraction=0.0)
+    assert uniform.repeat_factors is None and not isinstance(uniform.train_dataloader().sampler, WeightedRandomSampler)
+    dm = make_dm(rare, tmp_path / "cache", val_fraction=0.0, train_sampling="repeat_factor", repeat_threshold=0.75)
+    train = dm.subsets["train"]
+    presence = class_presence([train.get(raw).y for raw in train.indices()], dm.num_classes)
+    car = dm.class_names.index("CAR")
+    assert int(presence[:, car].sum()) == 3 and len(train) == 9
+    # r = sqrt(0.75 / (3 / 9)) = 1.5 for the CAR windows; the pedestrian (6 of 9) sqrt(1.125) > 1 too
+    assert torch.allclose(dm.repeat_factors[presence[:, car]], torch.tensor(1.5))
+    assert torch.allclose(dm.repeat_factors[~presence[:, car]], torch.tensor(1.125).sqrt())
+    assert torch.equal(dm.repeat_factors, repeat_factors(presence, 0.75))
+    sampler = dm.train_dataloader().sampler
+    assert isinstance(sampler, WeightedRandomSampler) and sampler.num_samples == len(train) and sampler.replacement
+    assert torch.equal(sampler.weights, dm.repeat_factors.double())
+    with pytest.raises(ValueError, match="train_sampling"):
+        RadarDataModule(root=str(rare), train_sampling="balanced")

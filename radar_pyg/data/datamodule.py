@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import torch
 from lightning import LightningDataModule
+from torch.utils.data import WeightedRandomSampler
 from torch_geometric.loader import DataLoader
 from torch_geometric.transforms import Compose
 
@@ -75,6 +76,7 @@ from radar_pyg.data.dataset import RadarScenesWindows
 from radar_pyg.data.loaders import EvalDistributedSampler, LoaderWorkerInit
 from radar_pyg.data.loaders import distributed_rank_world as _distributed_rank_world
 from radar_pyg.data.nuscenes_dataset import NUSCENES_DEFAULTS, NuScenesOptions, reader_kwargs
+from radar_pyg.data.sampling import class_presence, repeat_factors
 from radar_pyg.data.sources import (
     DEFAULT_MAPPING,
     DEFAULT_NUM_POINTS,
@@ -98,6 +100,7 @@ __all__ = [
 ]
 
 _SELECTIONS = ("label", "proxy", "random")
+SAMPLINGS = ("uniform", "repeat_factor")
 
 
 class RadarDataModule(LightningDataModule):
@@ -141,6 +144,10 @@ class RadarDataModule(LightningDataModule):
             (:meth:`RadarScenesWindows.keep_in_memory`): each is read from the cache once per
             fit instead of once per epoch (sim-default: ~0.3 GB for its 720 training windows;
             each loader worker holds its own). Val / test read theirs at every pass.
+        train_sampling, repeat_threshold: how training windows are drawn: ``"uniform"`` (a
+            shuffle of all) or ``"repeat_factor"`` (:mod:`radar_pyg.data.sampling`: windows
+            with a class present in fewer than ``repeat_threshold`` of them drawn more often,
+            with replacement).
         val_fraction, fold, num_folds, seed: the split (:func:`split_sequences`); ``seed``
             also seeds the evaluation FixedPoints.
         test_fold: cross-validation by sequence: fold ``test_fold`` of ``num_folds`` of all
@@ -181,6 +188,8 @@ class RadarDataModule(LightningDataModule):
         batch_size: int = 4,
         num_workers: int = 2,
         in_memory: bool = False,
+        train_sampling: str = "uniform",
+        repeat_threshold: float = 0.3,
         val_fraction: float = 0.1,
         fold: int | None = None,
         num_folds: int = 5,
@@ -229,6 +238,11 @@ class RadarDataModule(LightningDataModule):
         self.features, self.velocity = features, velocity
         self.standardize, self.radius, self.sigma, self.gft_method = standardize, radius, sigma, gft_method
         self.batch_size, self.num_workers, self.in_memory = batch_size, num_workers, bool(in_memory)
+        self.train_sampling = check_choice(train_sampling, "train_sampling", SAMPLINGS, owner="RadarDataModule")
+        self.repeat_threshold = check_real(
+            repeat_threshold, "repeat_threshold", 0, low_open=True, owner="RadarDataModule"
+        )
+        self.repeat_factors: torch.Tensor | None = None  # per training window (train_sampling="repeat_factor")
         self.val_fraction, self.fold, self.num_folds, self.seed = val_fraction, fold, num_folds, seed
         if test_fold is not None and fold is not None:
             raise ValueError(
@@ -364,6 +378,10 @@ class RadarDataModule(LightningDataModule):
         }
         if self.in_memory:
             self.subsets["train"].keep_in_memory()
+        if self.train_sampling == "repeat_factor":
+            view = self.subsets["train"]
+            labels = (view.get(raw).y for raw in view.indices())  # untransformed: every detection
+            self.repeat_factors = repeat_factors(class_presence(labels, self.num_classes), self.repeat_threshold)
 
     # ------------------------------------------------------------------ loaders
     def _loader(self, split: str, shuffle: bool):
@@ -379,6 +397,8 @@ class RadarDataModule(LightningDataModule):
             )
         rank, world = _distributed_rank_world()
         sampler = EvalDistributedSampler(ds, world, rank) if split != "train" and world > 1 else None
+        if split == "train" and self.repeat_factors is not None:  # Lightning wraps it under DDP
+            sampler, shuffle = WeightedRandomSampler(self.repeat_factors, len(ds), replacement=True), False
         return DataLoader(
             ds,
             batch_size=self.batch_size,
