@@ -69,3 +69,25 @@ def test_print_config_of_every_gradient_free_row(path, capsys):
     assert config["run"]["name"] == path.stem
     assert config["data"]["class_path"] == "radar_pyg.data.RadarDataModule"
     assert config["clustering"]["init_args"]["eps"] == 1.5 and config["feature"] in ("fv1", "fv2", "mean_fe")
+
+
+def test_the_follower_links_clusters_of_nuscenes_windows_by_their_ego_poses(sim_tiny, monkeypatch):
+    """The LSTM's input on nuScenes: tracks followed through consecutive key frames with each
+    window's reference ego pose (NuScenesRoot.window_poses), as on RadarScenes with odometry;
+    without the ego motion (every pose the same) far fewer clusters find their predecessor."""
+    from radar_pyg.clustering import cluster_split, follow, sequences_of_split
+    from radar_pyg.data import RadarDataModule
+    from radar_pyg.transforms import ClusterDetections
+
+    dm = RadarDataModule(builtin="sim-nuscenes-tiny", process_workers=0, num_workers=0)
+    dm.prepare_data()
+    dm.setup("fit")
+    split = cluster_split(dm.dataset, dm.splits["train"], ClusterDetections(eps=1.5), "fv2", dm.num_classes)
+    steps = sequences_of_split(dm, split, history=3)
+    assert steps.shape == (split.num_clusters, 3, split.features.shape[1] + 1)
+    linked = (steps[:, :, -1].sum(axis=1) >= 2).mean()  # share with a real (not padded) predecessor
+    assert (steps[:, -1, -1] == 1).all()  # the cluster itself is always the last step
+    poses = follow._window_poses
+    monkeypatch.setattr(follow, "_window_poses", lambda dm, name: {k: (0.0, 0.0, 0.0) for k in poses(dm, name)})
+    still = (sequences_of_split(dm, split, history=3)[:, :, -1].sum(axis=1) >= 2).mean()
+    assert linked > 2 * still and linked > 0.2

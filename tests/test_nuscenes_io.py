@@ -79,6 +79,22 @@ def test_handmade_splits_and_first_window(handmade):
     assert len(w0) == 2 * 5  # sweeps t = 0.1 .. 0.5 (t > t_ref - 500 ms)
 
 
+def test_window_poses_are_the_reference_ego_poses_and_carry_a_static_point(handmade, sim_root):
+    from radar_pyg.clustering.follow import car_to_car
+
+    root = NuScenesRoot(handmade)
+    poses = root.window_poses(SCENE)
+    assert list(poses) == [0, 1] and np.allclose(poses[0], (5.0, 0.0, 0.0)) and np.allclose(poses[1], (10.0, 0.0, 0.0))
+    # the static reflector at global (30, 2): (25, 2) in window 0's car frame, (20, 2) in window 1's
+    assert np.allclose(car_to_car(np.array([[25.0, 2.0]]), poses[0], poses[1]), [[20.0, 2.0]])
+    for scene in sim_root.scenes():  # simulated drives: the pose of the windows' car frame
+        poses, plan = sim_root.window_poses(scene), scene_plan(sim_root, scene)
+        assert sorted(poses) == [s["index"] for s in plan["samples"]]
+        for s in plan["samples"]:
+            x, y, yaw = poses[s["index"]]
+            assert np.allclose((x, y), s["t"][:2]) and np.isclose(yaw, np.arctan2(s["R"][1, 0], s["R"][0, 0]))
+
+
 def test_windows_match_the_devkit_multisweep_and_points_in_box(sim_root):
     nusc = sim_root.nusc
     scene = sim_root.scenes("train")[0]

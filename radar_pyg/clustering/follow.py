@@ -10,7 +10,9 @@ car frame into window k's:
     p_seq = R(yaw_{k-1}) p + t_{k-1},    p' = R(yaw_k)^T (p_seq - t_k)
 
 with ``(t, yaw)`` the sequence-frame pose of each window's reference scan
-(:func:`radar_pyg.io.radarscenes.window_poses`). The matching is one-to-one and minimises
+(RadarScenes: :func:`radar_pyg.io.radarscenes.window_poses`, from the odometry; nuScenes:
+:meth:`radar_pyg.io.nuscenes_root.NuScenesRoot.window_poses`, the global ego pose of each key
+frame's reference radar sweep, whose ego frame is the window's car frame). The matching is one-to-one and minimises
 the summed centroid distance (:func:`scipy.optimize.linear_sum_assignment`), pairs farther
 than ``gate`` (default 2 m: a car at 14 km/h moves 2 m in a 500 ms window; inferred, the
 paper's tracker is not described in the thesis) are not matched. A cluster with no match
@@ -83,18 +85,13 @@ def track_sequences(windows, poses: dict, history: int, gate: float = 2.0) -> li
 def sequences_of_split(dm, split, history: int, gate: float = 2.0) -> np.ndarray:
     """``[K, history, F + 1]``: each cluster's feature vectors along its followed track (module
     docstring) for a :class:`~radar_pyg.clustering.ClusterSplit` of data module ``dm``."""
-    from radar_pyg.io.radarscenes import window_poses
-
-    if dm.source.format != "radarscenes":
-        raise ValueError("history > 1: the cluster follower needs RadarScenes odometry; use history: 1 for nuScenes")
     f = split.features.shape[1]
     out = np.zeros((split.num_clusters, history, f + 1))
     by_sequence: dict[str, list[int]] = {}
     for i, w in enumerate(split.windows):
         by_sequence.setdefault(w.sequence, []).append(i)
-    root = dm.dataset.raw_root
     for name, idx in by_sequence.items():
-        poses = window_poses(root, name, dm.window_ms, dm.stride_ms, dm.odometry)
+        poses = _window_poses(dm, name)
         windows = [split.windows[i] for i in idx]
         for j, steps in zip(idx, track_sequences(windows, poses, history, gate)):
             sl = split.window_slice(j)
@@ -105,3 +102,13 @@ def sequences_of_split(dm, split, history: int, gate: float = 2.0) -> np.ndarray
             out[sl, :, :f] = block
             out[sl, :, f] = present
     return out
+
+
+def _window_poses(dm, name: str) -> dict[int, tuple[float, float, float]]:
+    """The reference pose of every window of sequence (scene) ``name`` of data module ``dm``."""
+    ds = dm.dataset
+    if dm.source.format == "nuscenes":
+        return ds.nuscenes.window_poses(name, ds.reference_channel)
+    from radar_pyg.io.radarscenes import window_poses
+
+    return window_poses(ds.raw_root, name, dm.window_ms, dm.stride_ms, dm.odometry)

@@ -16,11 +16,12 @@ its version is in no split (``scenes()`` without a split still lists it).
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
 from radar_pyg.io.errors import DatasetFormatError
-from radar_pyg.io.nuscenes_writer import TABLES
+from radar_pyg.io.nuscenes_writer import NUSCENES_RADAR_CHANNELS, TABLES
 
 
 def official_splits(version: str) -> dict[str, list[str]]:
@@ -133,6 +134,31 @@ class NuScenesRoot:
             raise ValueError(
                 f"scene: {name!r} is not in {self.table_root / 'scene.json'}; pass one of {list(self._scene)[:5]}..."
             ) from None
+
+    def window_poses(self, scene: str, reference_channel: str = "RADAR_FRONT") -> dict[int, tuple[float, float, float]]:
+        """``{k: (x, y, yaw)}``: the global ego pose of the reference radar ``sample_data`` of
+        sample ``k`` of ``scene`` (``reference_channel``, else the first radar channel the
+        sample has, as :func:`radar_pyg.io.nuscenes.scene_plan` chooses), i.e. the pose whose
+        ego frame is window ``k``'s car frame: translation ``x, y`` and
+        ``yaw = atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the rotation quaternion
+        ``(w, x, y, z)`` (the heading of the rotation's x axis in the ground plane). Samples
+        without radar are left out. The nuScenes counterpart of
+        :func:`radar_pyg.io.radarscenes.window_poses` (the cluster follower's ego motion)."""
+        nusc, out = self.nusc, {}
+        token, k = self.scene(scene)["first_sample_token"], 0
+        while token:
+            sample = nusc.get("sample", token)
+            channels = [c for c in NUSCENES_RADAR_CHANNELS if c in sample["data"]]
+            if channels:
+                ref = nusc.get(
+                    "sample_data", sample["data"][reference_channel if reference_channel in channels else channels[0]]
+                )
+                pose = nusc.get("ego_pose", ref["ego_pose_token"])
+                w, x, y, z = (float(v) for v in pose["rotation"])
+                yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+                out[k] = (float(pose["translation"][0]), float(pose["translation"][1]), yaw)
+            token, k = sample["next"], k + 1
+        return out
 
     def __repr__(self) -> str:
         return f"NuScenesRoot({str(self.dataroot)!r}, version={self.version!r}, {len(self._scene)} scenes)"
