@@ -11,7 +11,8 @@ processes the data if needed, then times on the configured data:
   (batches loaded beforehand);
 * ``loop_s_per_step``: the same step with its batch drawn from the configured training
   loader (``num_workers`` as configured: loading in worker processes or in this one), i.e.
-  what a training epoch costs per batch;
+  what a training epoch costs per batch (with ``data.init_args.in_memory`` the training
+  windows are read once first, so it is the cost of the epochs after the first);
 * ``eval_s_per_step``: forward (no grad) of one test batch;
 
 and estimates the fit's run time from the trainer's ``max_epochs``,
@@ -87,6 +88,9 @@ def main(argv: list[str] | None = None) -> dict:
             times.append(time.perf_counter() - start)
     train_s = sum(times) / len(times) if times else math.nan
 
+    if dm.in_memory:  # the epochs after the first: every training window already held
+        for i in range(len(train_set)):
+            train_set[i]
     loader_iter, loop_times = iter(dm.train_dataloader()), []
     start = time.perf_counter()
     for i in range(steps + 1):
@@ -127,6 +131,7 @@ def main(argv: list[str] | None = None) -> dict:
         "num_points": dm.num_points,
         "train_num_points": dm.train_num_points,
         "num_workers": dm.num_workers,
+        "in_memory": dm.in_memory,
         "batch_size": dm.batch_size,
         "features": dm.num_features,
         "windows": {k: len(v) for k, v in dm.subsets.items()},

@@ -303,6 +303,13 @@ def test_job_commands_own_the_fold_seed_and_run_folder(tmp_path):
     check_overrides(["--data.init_args.val_fraction", "0.2"], [method])  # the user's to set
 
 
+def test_cluster_classifier_options_are_handed_to_the_jobs(tiny_bench, capsys):
+    argv = ["--methods", "radar_dgcnn", "--experiments", str(tiny_bench["experiments"]), "--out", "/x"]
+    spec = parse_spec([*argv, "--clustering.init_args.moving_only", "false", "--classifier.init_args.C", "2"])
+    assert spec.overrides == ["--clustering.init_args.moving_only", "false", "--classifier.init_args.C", "2"]
+    assert "unknown option" in _one_error_line(capsys, [*argv, "--featurex", "fv1"])
+
+
 def test_a_config_yaml_lists_the_options_and_the_command_line_wins(tmp_path):
     from radar_pyg.benchmark.cli import build_parser, config_args
 

@@ -29,7 +29,17 @@ from radar_pyg.benchmark.jobs import OFFICIAL
 from radar_pyg.benchmark.methods import EXPERIMENTS, BenchmarkError, data_override, resolve_methods
 from radar_pyg.benchmark.runner import BenchmarkSpec, run_benchmark
 
-_FORWARDED = ("--trainer", "--model", "--data.", "--checkpoint", "--run.", "--optimizer", "--lr_scheduler")
+_FORWARDED = (
+    "--trainer",
+    "--model",
+    "--data.",
+    "--checkpoint",
+    "--run.",
+    "--optimizer",
+    "--lr_scheduler",
+    "--clustering.",
+    "--classifier.",
+)
 
 
 class _Parser(argparse.ArgumentParser):
