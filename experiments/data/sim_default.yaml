@@ -23,6 +23,6 @@ init_args:
   num_workers: 0            # load in the training process: 250 instead of 330 ms a step on 2 cores, where
                             # worker processes compete with the two compute threads (docs/learning.md)
   in_memory: true           # the 720 training windows read from the cache once, not every epoch: the same
-                            # batches bit for bit, ~12 % less time a step (docs/experiments.md)
+                            # batches bit for bit, the main job 8 % faster (docs/experiments.md)
   augment: false            # Sec. 5.2's N(0, 0.3) on standardised x is ~5 m and 0.46 m/s here: it
                             # cost 0.04-0.09 F1-macro (docs/learning.md); the thesis configs keep it

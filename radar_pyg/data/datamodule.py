@@ -142,7 +142,7 @@ class RadarDataModule(LightningDataModule):
             torch thread each; distributed val/test/predict: :class:`EvalDistributedSampler`).
         in_memory: hold the *training* windows in memory after their first load
             (:meth:`RadarScenesWindows.keep_in_memory`): each is read from the cache once per
-            fit instead of once per epoch (sim-default: ~0.3 GB for its 720 training windows;
+            fit instead of once per epoch (sim-default: 0.13 GB more peak memory for its 720;
             each loader worker holds its own). Val / test read theirs at every pass.
         train_sampling, repeat_threshold: how training windows are drawn: ``"uniform"`` (a
             shuffle of all) or ``"repeat_factor"`` (:mod:`radar_pyg.data.sampling`: windows
