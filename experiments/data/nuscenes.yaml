@@ -31,4 +31,5 @@ init_args:
   train_selection: proxy    # label-free, as at validation/test
   batch_size: 4
   num_workers: 2
+  in_memory: false          # read at every access (nuScenes trainval: ~3.4 x 10^4 windows)
   augment: true             # N(0, 0.3) noise and unif(0.8, 1.25) scaling (Sec. 5.2)

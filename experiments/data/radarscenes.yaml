@@ -10,4 +10,5 @@ init_args:
   batch_size: 4
   augment: true             # N(0, 0.3) noise and unif(0.8, 1.25) scaling (Sec. 5.2)
   num_workers: 2
+  in_memory: false          # read at every access (the full RadarScenes: tens of thousands of windows)
   mapping: radarscenes_thesis
