@@ -57,6 +57,11 @@ def test_class_weightings():
     # every present class carries the same total weight
     assert [w[i].item() * n for i, n in enumerate(counts) if n] == pytest.approx([25.0] * 3)
     assert weights_by_name("none", counts).tolist() == [1.0] * 4
+    import math
+
+    assert weights_by_name("sqrt_balanced", counts).tolist() == pytest.approx(
+        [math.sqrt(100 / 40), math.sqrt(100 / 120), 0.0, math.sqrt(100 / 240)]
+    )
     with pytest.raises(ValueError, match="class_weighting: 'inverse'"):
         weights_by_name("inverse", counts)
 

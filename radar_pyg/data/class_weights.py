@@ -32,7 +32,7 @@ from radar_pyg._validate import check_int, check_real
 
 __all__ = ["class_weights", "balanced_class_weights", "class_counts", "WEIGHTINGS", "weights_by_name"]
 
-WEIGHTINGS = ("eq5.1", "balanced", "none")
+WEIGHTINGS = ("eq5.1", "balanced", "sqrt_balanced", "none")
 """Names of the class weightings of :func:`weights_by_name` (``RadarDataModule(class_weighting=...)``)."""
 
 
@@ -83,13 +83,17 @@ def balanced_class_weights(counts: Any) -> Tensor:
 def weights_by_name(name: str, counts: Any) -> Tensor | None:
     """The class weights ``name`` of :data:`WEIGHTINGS` from training label ``counts``:
     ``"eq5.1"`` (:func:`class_weights`), ``"balanced"`` (:func:`balanced_class_weights`),
-    ``"none"`` (all ones)."""
+    ``"sqrt_balanced"`` (its square root, ``w_i = sqrt(n / (C h_i))``: inverse square-root
+    frequency, between Eq. 5.1's ~4x and balanced's ~400x spread on radar data), ``"none"``
+    (all ones)."""
     if name not in WEIGHTINGS:
         raise ValueError(f"class_weighting: {name!r} must be one of {WEIGHTINGS}")
     if name == "eq5.1":
         return class_weights(counts)
     if name == "balanced":
         return balanced_class_weights(counts)
+    if name == "sqrt_balanced":
+        return balanced_class_weights(counts).sqrt()
     return torch.ones(len(counts), dtype=torch.float32)
 
 

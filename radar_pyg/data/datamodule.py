@@ -160,7 +160,8 @@ class RadarDataModule(LightningDataModule):
         augment: the thesis augmentation on train batches.
         class_weighting: the ``class_weights`` given to the loss, from the train split's
             label counts: ``"eq5.1"`` (thesis Eq. 5.1, default), ``"balanced"``
-            (``n / (C * h_c)``, as the difficulty baselines) or ``"none"`` (all ones).
+            (``n / (C * h_c)``, as the difficulty baselines), ``"sqrt_balanced"`` (its square root)
+            or ``"none"`` (all ones).
         train_selection, eval_selection: FixedPoints mode (``"label"``, ``"proxy"``,
             ``"random"``) for train and for val/test/predict (keep eval label-free).
         cache_dir: processed cache base folder (default: see :mod:`radar_pyg.data.dataset`).
