@@ -51,6 +51,24 @@ def tiny_config(root: Path, cache: Path, **model_args) -> dict:
     }
 
 
+BENCH_SEQUENCES = [f"sequence_{i}" for i in range(1, 5)]
+
+
+def write_bench_experiments(base: Path, methods: dict[str, dict], **trainer) -> tuple[Path, Path]:
+    """The benchmark tests' dataset (4 sequences of 3 s, sequence_4 the official test) and an
+    experiments folder of tiny configs, ``methods``: name -> model args (e.g.
+    ``{"dgcnn": {"first_graph": "knn"}}``), ``trainer`` on top of each; returns ``(root, experiments)``."""
+    cats = {name: ("validation" if name == "sequence_4" else "train") for name in BENCH_SEQUENCES}
+    root = write_fixture_dataset(base / "data", cats, n_scans=150)
+    experiments = base / "experiments"
+    experiments.mkdir()
+    for name, model_args in methods.items():
+        config = tiny_config(root, base / "cache", **model_args)
+        config["trainer"].update(trainer)
+        (experiments / f"{name}.yaml").write_text(yaml.safe_dump(config))
+    return root, experiments
+
+
 def write_tiny(base: Path) -> dict:
     """Fixture dataset, its cache, and a tiny config file under ``base``; returns a dict of paths."""
     root = write_fixture_dataset(

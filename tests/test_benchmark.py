@@ -19,24 +19,18 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fixtures_cli import tiny_config
-from fixtures_radarscenes import write_fixture_dataset
+from fixtures_cli import BENCH_SEQUENCES as SEQUENCES
+from fixtures_cli import write_bench_experiments
 from radar_pyg.benchmark.cli import main, parse_spec
 from radar_pyg.benchmark.methods import CLUSTER, FIT, BenchmarkError, data_override, resolve_method
 from radar_pyg.benchmark.runner import run_benchmark
-
-SEQUENCES = [f"sequence_{i}" for i in range(1, 5)]
 
 
 @pytest.fixture(scope="module")
 def tiny_bench(tmp_path_factory):
     base = tmp_path_factory.mktemp("bench")
-    cats = {name: ("validation" if name == "sequence_4" else "train") for name in SEQUENCES}
-    root = write_fixture_dataset(base / "data", cats, n_scans=150)
-    experiments = base / "experiments"
-    experiments.mkdir()
-    for name, first in (("radar_dgcnn", "radius"), ("dgcnn", "knn")):
-        (experiments / f"{name}.yaml").write_text(yaml.safe_dump(tiny_config(root, base / "cache", first_graph=first)))
+    methods = {"radar_dgcnn": {"first_graph": "radius"}, "dgcnn": {"first_graph": "knn"}}
+    root, experiments = write_bench_experiments(base, methods)
     out = base / "out"
     argv = ["--methods", "radar_dgcnn,dgcnn", "--experiments", str(experiments), "--folds", "2"]
     argv += ["--out", str(out), "--seeds", "0", "--jobs", "2", "--cpus", "2"]

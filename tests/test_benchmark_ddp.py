@@ -14,29 +14,20 @@ import sys
 from pathlib import Path
 
 import pytest
-import yaml
 
-from fixtures_cli import read_csv, tiny_config
-from fixtures_radarscenes import write_fixture_dataset
+from fixtures_cli import read_csv, write_bench_experiments
 from radar_pyg.benchmark.cli import parse_spec
 from radar_pyg.benchmark.launchers import distributed_overrides, submitit_parameters
 from radar_pyg.benchmark.methods import BenchmarkError
 from radar_pyg.benchmark.runner import check_inputs, run_benchmark
 
 REPO = Path(__file__).resolve().parents[1]
-SEQUENCES = [f"sequence_{i}" for i in range(1, 5)]
 
 
 @pytest.fixture(scope="module")
 def ddp_bench(tmp_path_factory):
     base = tmp_path_factory.mktemp("bench_ddp")
-    cats = {name: ("validation" if name == "sequence_4" else "train") for name in SEQUENCES}
-    root = write_fixture_dataset(base / "data", cats, n_scans=150)
-    experiments = base / "experiments"
-    experiments.mkdir()
-    config = tiny_config(root, base / "cache")
-    config["trainer"]["max_epochs"] = 1
-    (experiments / "radar_dgcnn.yaml").write_text(yaml.safe_dump(config))
+    _, experiments = write_bench_experiments(base, {"radar_dgcnn": {}}, max_epochs=1)
     argv = ["--methods", "radar_dgcnn", "--experiments", str(experiments), "--folds", "2", "--seeds", "0"]
     argv += ["--cpus", "1", "--launcher", "submitit", "--timeout_min", "10"]
     return {"base": base, "argv": argv}

@@ -46,11 +46,15 @@ def root(tmp_path_factory) -> Path:
     In the validation (= test) sequences the pedestrian is labelled CAR, so the test split
     has a class the train split lacks: weights computed on anything but train would show it.
     """
-    root = tmp_path_factory.mktemp("dm") / "radarscenes"
     categories = {**{n: "train" for n in TRAIN}, **{n: "validation" for n in TEST}}
+    return write_root(tmp_path_factory.mktemp("dm") / "radarscenes", categories, relabelled=TEST)
+
+
+def write_root(root: Path, categories: dict[str, str], relabelled) -> Path:
+    """The sequences of ``categories`` (60 scans each); in those ``relabelled`` the pedestrian is a CAR."""
     for i, (name, category) in enumerate(categories.items()):
         radar, odo = make_sequence(n_scans=60, seed=i)
-        if category == "validation":
+        if name in relabelled:
             radar["label_id"][radar["label_id"] == L.PEDESTRIAN] = L.CAR
         write_sequence(root, name, category, radar, odo)
     write_sequences_json(root, categories)
@@ -459,15 +463,8 @@ def test_repeat_factor_sampling_draws_windows_of_rare_classes_more_often(tmp_pat
 
     from radar_pyg.data.sampling import class_presence, repeat_factors
 
-    rare = tmp_path / "radarscenes"  # the pedestrian of sequence_1 is a CAR: CAR in 3 of 9 train windows
     categories = {"sequence_1": "train", "sequence_2": "train", "sequence_3": "train", "sequence_4": "validation"}
-    for i, (name, category) in enumerate(categories.items()):
-        radar, odo = make_sequence(n_scans=60, seed=i)
-        if name == "sequence_1":
-            radar["label_id"][radar["label_id"] == L.PEDESTRIAN] = L.CAR
-        write_sequence(rare, name, category, radar, odo)
-    write_sequences_json(rare, categories)
-    write_sensors_json(rare)
+    rare = write_root(tmp_path / "radarscenes", categories, ["sequence_1"])  # CAR in 3 of the 9 train windows
     uniform = make_dm(rare, tmp_path / "cache", val_fraction=0.0)
     assert uniform.repeat_factors is None and not isinstance(uniform.train_dataloader().sampler, WeightedRandomSampler)
     dm = make_dm(rare, tmp_path / "cache", val_fraction=0.0, train_sampling="repeat_factor", repeat_threshold=0.75)
