@@ -73,6 +73,14 @@ def test_several_tasks_need_submitit_and_own_the_trainer_devices(ddp_bench):
     with pytest.raises(BenchmarkError, match="--trainer.devices: set by the runner"):
         run_benchmark(spec)
     assert not (ddp_bench["base"] / "x").exists()  # refused before anything is written
+    from radar_pyg.benchmark.manifest import check_same_settings
+
+    one = parse_spec([*ddp_bench["argv"], "--out", "/x"]).settings()
+    assert "ranks" not in one  # one rank a job: the settings of earlier folders
+    two = {"settings": parse_spec([*ddp_bench["argv"], "--out", "/x", "--nodes_per_job", "2"]).settings()}
+    assert two["settings"]["ranks"] == {"nodes": 2, "tasks_per_node": 1}
+    with pytest.raises(BenchmarkError, match="ranks="):  # a folder's jobs all train with the same ranks
+        check_same_settings("/x", {"settings": one}, two)
 
 
 def test_two_node_job_under_srun_is_one_ddp_fit_with_a_log_per_rank(ddp_bench):

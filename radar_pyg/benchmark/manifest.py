@@ -95,10 +95,10 @@ def write_manifest(out: str | os.PathLike, manifest: dict[str, Any]) -> None:
 
 
 def check_same_settings(out: str | os.PathLike, old: dict[str, Any], new: dict[str, Any]) -> None:
-    """A resumed benchmark must have the earlier run's folds, seeds, data and overrides (more
-    methods may be added, a method's config must be the same file)."""
+    """A resumed benchmark must have the earlier run's folds, seeds, data, overrides and DDP
+    ranks per job (more methods may be added, a method's config must be the same file)."""
     a, b = old.get("settings", {}), new["settings"]
-    for key in ("folds", "seeds", "split_seed", "data", "overrides"):
+    for key in ("folds", "seeds", "split_seed", "data", "overrides", "ranks"):
         if a.get(key) != b.get(key):
             raise BenchmarkError(
                 f"{manifest_path(out)}: this folder holds a benchmark with {key}={a.get(key)!r}, not "

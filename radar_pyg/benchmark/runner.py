@@ -102,7 +102,7 @@ class BenchmarkSpec:
         return [*self.overrides, *extra]
 
     def settings(self) -> dict:
-        return {
+        settings = {
             "methods": {m.name: {"config": m.config, "entry": m.entry.module} for m in self.methods},
             "folds": OFFICIAL if self.folds is None else self.folds,
             "seeds": list(self.seeds),
@@ -110,6 +110,9 @@ class BenchmarkSpec:
             "data": {"name": self.data.name, "piece": self.data.piece, "root": self.data.root},
             "overrides": list(self.overrides),
         }
+        if self.nodes_per_job * self.tasks > 1:  # DDP over several ranks trains another batch a step
+            settings["ranks"] = {"nodes": self.nodes_per_job, "tasks_per_node": self.tasks}
+        return settings
 
     def job_list(self) -> list[Job]:
         """Fold by fold (so the paired comparison fills early), each method, each seed."""
