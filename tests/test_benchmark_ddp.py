@@ -148,3 +148,29 @@ def test_submitit_local_executor_runs_a_two_task_job_as_one_ddp_fit(ddp_bench):
         assert "Starting with 2 processes" in log.read_text()
         assert "GLOBAL_RANK: 1, MEMBER: 2/2" in log.with_suffix(".rank1.log").read_text()
         assert (Path(entry["run_dir"]) / "results.json").is_file()
+
+
+def test_local_jobs_inside_a_slurm_allocation_are_not_taken_for_srun_tasks(tmp_path, monkeypatch):
+    """The local launcher run inside ``salloc --ntasks-per-node 4``: its jobs are plain processes;
+    Lightning's own SLURMEnvironment.detect() is the oracle (True would make a fit with
+    devices=1 fail against the allocation's 4 tasks)."""
+    from radar_pyg.benchmark.jobs import job_environment, run_command
+
+    for key, value in {
+        "SLURM_NTASKS": "4",
+        "SLURM_NTASKS_PER_NODE": "4",
+        "SLURM_PROCID": "2",
+        "SLURM_JOB_NAME": "x",
+    }.items():
+        monkeypatch.setenv(key, value)
+    probe = [
+        sys.executable,
+        "-c",
+        "from lightning.fabric.plugins.environments import SLURMEnvironment as S; print(S.detect())",
+    ]
+    local = run_command(probe, str(tmp_path / "local.log"), job_environment(1, local=True), str(REPO), True, False)
+    assert local["rank"] == 0 and local["last_line"] == "False"
+    assert (tmp_path / "local.log").is_file()  # rank 0's log, though SLURM_PROCID is 2
+    srun = run_command(probe, str(tmp_path / "task.log"), job_environment(1), str(REPO))  # a submitit task
+    assert srun["rank"] == 2 and srun["last_line"] == "True"
+    assert (tmp_path / "task.rank2.log").is_file()

@@ -92,11 +92,17 @@ class Job:
         return cmd
 
 
-def job_environment(threads: int) -> dict[str, str]:
+def job_environment(threads: int, local: bool = False) -> dict[str, str]:
     """What a job changes in the environment it runs in: ``OMP_NUM_THREADS`` = ``threads`` and
     this radar_pyg first on ``PYTHONPATH``. :func:`run_command` applies it to the environment of
-    the process that runs the job (on a SLURM node: SLURM's own variables, ``CUDA_VISIBLE_DEVICES``)."""
-    return {"OMP_NUM_THREADS": str(threads), "PYTHONPATH": str(REPO)}
+    the process that runs the job (on a SLURM node: SLURM's own variables, ``CUDA_VISIBLE_DEVICES``).
+    ``local`` (a job of the local launcher) inside a SLURM allocation: ``SLURM_JOB_NAME=bash``
+    too, Lightning's switch for processes that are not ``srun`` tasks, so that its
+    ``SLURMEnvironment`` does not take the allocation's task count for the job's."""
+    env = {"OMP_NUM_THREADS": str(threads), "PYTHONPATH": str(REPO)}
+    if local and "SLURM_NTASKS" in os.environ:
+        env["SLURM_JOB_NAME"] = "bash"
+    return env
 
 
 def task_rank() -> tuple[int, dict[str, str]]:
@@ -185,16 +191,19 @@ def _parent_death_signal():
     return set_signal
 
 
-def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str, all_tasks: bool = True) -> dict:
+def run_command(
+    cmd: Sequence[str], log: str, env: dict[str, str], cwd: str, all_tasks: bool = True, task: bool = True
+) -> dict:
     """Run ``cmd`` with stdout and stderr into ``log`` (appended); returns ``returncode``,
     ``seconds`` (wall), ``cpu_seconds`` (the child's user + sys), the log's last line and the
     task's ``rank``. ``env``: :func:`job_environment`'s changes to this process's environment
     (:func:`child_environment`). Module-level and picklable: submitit runs it on the node, in
     every task of the job; task ``r`` > 0 (:func:`task_rank`) logs to :func:`rank_log` and, when
-    not ``all_tasks`` (a command that is not a DDP fit), returns at once with status 0. The
+    not ``all_tasks`` (a command that is not a DDP fit), returns at once with status 0; not
+    ``task`` (the local launcher): this process is no task of a job, its rank is 0. The
     process is registered until it ends, so :func:`stop_all` can stop it, and gets SIGTERM if
     the runner dies (:func:`_parent_death_signal`)."""
-    rank, task = task_rank()
+    rank, task_env = task_rank() if task else (0, {})
     if rank and not all_tasks:
         return {"returncode": 0, "seconds": 0.0, "cpu_seconds": 0.0, "last_line": "not run on this task", "rank": rank}
     log = rank_log(log, rank)
@@ -210,7 +219,7 @@ def run_command(cmd: Sequence[str], log: str, env: dict[str, str], cwd: str, all
                 list(cmd),
                 stdout=fh,
                 stderr=subprocess.STDOUT,
-                env=child_environment(env, task),
+                env=child_environment(env, task_env),
                 cwd=cwd,
                 preexec_fn=_parent_death_signal(),
             )

@@ -284,7 +284,7 @@ def _run_in(out: Path, spec: BenchmarkSpec) -> dict:
     progress = Progress(spec, jobs, manifest)
     progress.show()
     launcher = _launcher(spec)
-    env = job_environment(spec.threads)
+    env = job_environment(spec.threads, local=spec.launcher == "local")
     running: dict = {}
     previous = _sigterm_is_interrupt()
     try:
@@ -298,7 +298,8 @@ def _run_in(out: Path, spec: BenchmarkSpec) -> dict:
             entry = manifest["jobs"][job.key]
             entry.update(status="queued", started=None, resumed_from=resume, command=cmd)
             all_tasks = job.method.entry is FIT  # a DDP fit on every task; anything else on task 0
-            running[job.key] = launcher.submit(run_command, cmd, str(job.log), env, str(REPO), all_tasks)
+            submitted = (cmd, str(job.log), env, str(REPO), all_tasks, spec.launcher != "local")
+            running[job.key] = launcher.submit(run_command, *submitted)
         mf.write_manifest(out, manifest)
         progress.show()
         while running:
