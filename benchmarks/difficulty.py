@@ -34,7 +34,7 @@ training data, so both baselines train on exactly the sequences a model trains o
 sequences (the one that is scored), as a model picks its checkpoint on them.
 
     python benchmarks/difficulty.py [--root DIR | --builtin sim-default | --sequences 16 --duration 30 --seed 0]
-        [--static-threshold] [--val-sequences sequence_17,sequence_18]
+        [--static-threshold] [--val-sequences sequence_17,sequence_18] [--neighbour-features count,extent]
     python benchmarks/difficulty.py --builtin sim-nuscenes-default [--static-threshold]
 """
 
@@ -297,6 +297,18 @@ def validated_operating_point(clf, xval, yval, xva, yva, val_names, static: int 
     }
 
 
+def neighbour_columns(names) -> list[int]:
+    """Indices of ``names`` (a sequence or a comma-separated string) in :data:`NEIGHBOUR_FEATURES`."""
+    names = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
+    unknown = [n for n in names if n not in NEIGHBOUR_FEATURES]
+    if unknown or not names:
+        raise ValueError(
+            f"--neighbour-features {','.join(names)!r}: {unknown or 'none given'} not known; "
+            f"use a comma-separated subset of {','.join(NEIGHBOUR_FEATURES)}"
+        )
+    return [NEIGHBOUR_FEATURES.index(n) for n in names]
+
+
 def run(
     root: Path,
     radius: float = 1.5,
@@ -304,19 +316,26 @@ def run(
     max_train_per_class: int = 40_000,
     static_threshold: bool = False,
     val_sequences=(),
+    neighbour_features=NEIGHBOUR_FEATURES,
 ) -> dict:
     """Both baselines on ``root``; returns F1-macro, per-class F1, confusion matrices, counts.
+
+    ``neighbour_features``: the columns of :data:`NEIGHBOUR_FEATURES` that (b) sees (an
+    ablation of the context statistics; the default is all of them).
 
     ``static_threshold``: also each baseline's operating point (key
     ``"static_operating_point"``; its argmax scores are the baseline's own): chosen on
     ``val_sequences`` when given (:func:`validated_operating_point`; they are then not
     trained on), else on held-out train sequences (:func:`static_operating_point`)."""
+    columns = neighbour_columns(neighbour_features)
     val_sequences, src = list(val_sequences or ()), open_source(root)
     labels, static = list(range(len(src.class_names))), src.static
     ptr, ntr, ytr, seq = load_split(src, "train", radius, with_sequence=True, exclude=val_sequences)
     pva, nva, yva = load_split(src, "validation", radius)
     if val_sequences:
         pvl, nvl, yvl = load_split(src, "train", radius, only=val_sequences)
+        nvl = nvl[:, columns]
+    ntr, nva = ntr[:, columns], nva[:, columns]
     if ytr.size == 0 or yva.size == 0:
         raise ValueError(f"{root}: needs detections in both 'train' and 'validation' sequences")
     res = {
@@ -327,6 +346,7 @@ def run(
         "val_sequences": val_sequences,
         "class_names": src.class_names,
         "short_names": src.short_names,
+        "neighbour_features": [NEIGHBOUR_FEATURES[c] for c in columns],
     }
     for key, xtr, xva in (("point", ptr, pva), ("neighbourhood", np.hstack([ptr, ntr]), np.hstack([pva, nva]))):
         clf = fit_classifier(xtr, ytr, seed, max_train_per_class)
@@ -368,8 +388,17 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated train sequences left out of training and used to choose the STATIC threshold "
         "(default with --builtin: the built-in dataset's validation drives)",
     )
+    ap.add_argument(
+        "--neighbour-features",
+        default=",".join(NEIGHBOUR_FEATURES),
+        help="comma-separated subset of the neighbourhood statistics that (b) sees (an ablation; default: all)",
+    )
     ap.add_argument("--json", type=Path, help="also write the numbers to this file")
     args = ap.parse_args(argv)
+    try:
+        neighbour_columns(args.neighbour_features)
+    except ValueError as err:
+        ap.error(str(err))
     val_sequences = [v for v in (args.val_sequences or "").split(",") if v]
     if args.val_sequences is None and args.builtin and args.root is None:
         from radar_pyg.data.builtin import BUILTIN
@@ -389,8 +418,16 @@ def main(argv: list[str] | None = None) -> int:
                 Path(tmp) / "sim", args.sequences, args.duration, args.seed, workers=args.workers, progress=False
             )
         t_sim = time.time() - t0
-        res = run(root, args.radius, args.seed, static_threshold=args.static_threshold, val_sequences=val_sequences)
+        res = run(
+            root,
+            args.radius,
+            args.seed,
+            static_threshold=args.static_threshold,
+            val_sequences=val_sequences,
+            neighbour_features=args.neighbour_features,
+        )
     res["seconds"] = {"simulate": round(t_sim, 1), "total": round(time.time() - t0, 1)}
+    print(f"(b) sees the neighbourhood statistics {','.join(res['neighbour_features'])} within {args.radius} m")
     print(
         f"train sequences {res['train_sequences']}, not trained on (val) {res['val_sequences']}; "
         f"train {res['n_train']} / validation {res['n_validation']} detections; "

@@ -62,3 +62,23 @@ def test_holdout_sequences():
     assert difficulty.holdout_sequences(3, seed=1).size == 2  # at most all but one
     with pytest.raises(ValueError, match="at least 3"):
         difficulty.holdout_sequences(2, seed=0)
+
+
+def test_neighbour_columns_select_and_reject():
+    assert difficulty.neighbour_columns("count,extent") == [0, 6]
+    assert difficulty.neighbour_columns(difficulty.NEIGHBOUR_FEATURES) == list(range(7))
+    with pytest.raises(ValueError, match="'mean' not known|\\['mean'\\] not known"):
+        difficulty.neighbour_columns("count,mean")
+    with pytest.raises(ValueError, match="none given"):
+        difficulty.neighbour_columns([])
+
+
+def test_neighbourhood_baseline_sees_only_the_chosen_statistics(simulated_dataset, monkeypatch):
+    root = simulated_dataset(4, 3.0, 0)
+    seen = []
+    fit = difficulty.fit_classifier
+    monkeypatch.setattr(difficulty, "fit_classifier", lambda x, *a, **k: seen.append(x.shape[1]) or fit(x, *a, **k))
+    res = difficulty.run(root, neighbour_features=("count", "extent"), max_train_per_class=500)
+    assert res["neighbour_features"] == ["count", "extent"]
+    assert seen == [len(difficulty.POINT_FEATURES), len(difficulty.POINT_FEATURES) + 2]
+    assert 0.0 <= res["neighbourhood"]["f1_macro"] <= 1.0
