@@ -481,3 +481,16 @@ def test_repeat_factor_sampling_draws_windows_of_rare_classes_more_often(tmp_pat
     assert torch.equal(sampler.weights, dm.repeat_factors.double())
     with pytest.raises(ValueError, match="train_sampling"):
         RadarDataModule(root=str(rare), train_sampling="balanced")
+
+
+def test_spread_feature_is_cached_on_the_full_window_and_assembled(root, cache):
+    from radar_pyg.transforms import NeighbourhoodSpread, RadiusGraph
+
+    dm = make_dm(root, cache, features=["pos_x", "pos_y", "rcs", "v", "deg", "spread"], standardize=False)
+    assert "NeighbourhoodSpread" in repr(dm.pre_transform())
+    window = dm.dataset[dm.dataset.indices_of(TEST)[0]]
+    direct = NeighbourhoodSpread()(RadiusGraph(r=dm.radius, sigma=dm.sigma)(window.clone()))
+    assert torch.equal(window.spread, direct.spread) and bool((window.spread > 0).any())
+    x = dm.eval_transform(window)
+    kept = x.det_index[x.score_mask]
+    assert torch.equal(x.x[x.score_mask, 5], window.spread[kept].float())

@@ -73,6 +73,7 @@ def test_every_transform_of_the_package_is_covered():
         "FixedPoints",
         "RadiusGraph",
         "NodeDegree",
+        "NeighbourhoodSpread",
         "GraphFourierFeatures",
         "DropEdges",
         "AssembleFeatures",

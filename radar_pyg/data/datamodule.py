@@ -34,8 +34,8 @@ drive are near copies; a window-level split leaks):
 Per window (``radar_pyg.transforms``):
 
 * cached once (``pre_transform``, on the full window, so degree and GFT are exact on the
-  original cloud): ``RadiusGraph(radius, sigma) -> NodeDegree -> GraphFourierFeatures``
-  (only the parts the feature list needs);
+  original cloud): ``RadiusGraph(radius, sigma) -> NodeDegree -> NeighbourhoodSpread ->
+  GraphFourierFeatures`` (only the parts the feature list needs: ``deg``, ``spread``, ``gft_*``);
 * train (per access): ``FixedPoints(train_num_points, mode=train_selection)`` (random each
   time) ``-> RadiusGraph -> AssembleFeatures -> RadarAugmentation`` (if ``augment``);
 * val / test / predict: ``FixedPoints(num_points, mode=eval_selection, seed=seed)``
@@ -289,15 +289,17 @@ class RadarDataModule(LightningDataModule):
     # ------------------------------------------------------------------ transforms
     def pre_transform(self):
         """The cached per-window transform (only the graph features the feature list uses)."""
-        from radar_pyg.transforms import DropEdges, GraphFourierFeatures, NodeDegree, RadiusGraph
+        from radar_pyg.transforms import DropEdges, GraphFourierFeatures, NeighbourhoodSpread, NodeDegree, RadiusGraph
 
         names = set(self._assembler.features)
         gft_fields = tuple(n[4:] for n in self._assembler.features if n.startswith("gft_"))
         steps = []
-        if "deg" in names or gft_fields:
+        if names & {"deg", "spread"} or gft_fields:
             steps.append(RadiusGraph(r=self.radius, sigma=self.sigma))
         if "deg" in names:
             steps.append(NodeDegree())
+        if "spread" in names:
+            steps.append(NeighbourhoodSpread())
         if gft_fields:
             steps.append(GraphFourierFeatures(fields=gft_fields, method=self.gft_method))
         return Compose([*steps, DropEdges()]) if steps else None

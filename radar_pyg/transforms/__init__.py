@@ -19,11 +19,13 @@ from radar_pyg.transforms.features import FEATURE_PRESETS, AssembleFeatures, fea
 from radar_pyg.transforms.fixed_points import FixedPoints
 from radar_pyg.transforms.gft import GraphFourierFeatures
 from radar_pyg.transforms.radius_graph import RadiusGraph
+from radar_pyg.transforms.spread import NeighbourhoodSpread
 
 __all__ = [
     "FixedPoints",
     "RadiusGraph",
     "NodeDegree",
+    "NeighbourhoodSpread",
     "GraphFourierFeatures",
     "DropEdges",
     "AssembleFeatures",

@@ -36,6 +36,8 @@ def _producer(attr: str) -> str:
         return "radar_pyg.io.window.window_to_data"
     if attr == "deg":
         return "radar_pyg.transforms.NodeDegree (after RadiusGraph)"
+    if attr == "spread":
+        return "radar_pyg.transforms.NeighbourhoodSpread (after RadiusGraph)"
     if attr.startswith("gft_"):
         return f"radar_pyg.transforms.GraphFourierFeatures with '{attr[4:]}' among its fields (after RadiusGraph)"
     return "an earlier transform"
