@@ -8,7 +8,7 @@ times on the configured training batches (CPU, 2 threads unless ``--run.threads`
 * ``default_ms_per_batch``: Lightning's ``move_data_to_device(batch, cpu)``, the default
   ``transfer_batch_to_device`` (PyG's ``Batch.to`` walking every attribute, list elements
   included);
-* ``move_batch_ms_per_batch``: :func:`radar_pyg.lit.transfer.move_batch` (the tensors only);
+* ``move_batch_ms_per_batch``: :func:`radar_pyg.data.transfer.move_batch` (the tensors only);
 * ``fit_ms_per_step``: one-epoch fits of ``limit_train_batches`` steps (no validation, no
   logger, no progress bar) with each hook, alternated ``--fits`` times in one process so that
   a machine whose speed drifts affects both alike (the figure includes each fit's set-up).
@@ -35,11 +35,11 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--fits", type=int, default=3, help="one-epoch fits of each hook, alternated")
     known, overrides = parser.parse_known_args(argv)
     import lightning
-    from lightning import LightningModule
+    from lightning import LightningDataModule
     from lightning.fabric.utilities.apply_func import move_data_to_device
 
-    from radar_pyg.lit.module import PointClassifier
-    from radar_pyg.lit.transfer import move_batch
+    from radar_pyg.data import RadarDataModule
+    from radar_pyg.data.transfer import move_batch
     from radar_pyg.run import RadarCLI
 
     warnings.filterwarnings("ignore", message="LightningCLI's args parameter is intended")
@@ -65,14 +65,14 @@ def main(argv: list[str] | None = None) -> dict:
         return round((time.perf_counter() - start) / len(batches) * 1000, 2)
 
     default_ms, ours_ms = per_batch_ms(move_data_to_device), per_batch_ms(move_batch)
-    ours_hook = PointClassifier.transfer_batch_to_device
+    ours_hook = RadarDataModule.transfer_batch_to_device
     steps = trainer.limit_train_batches if isinstance(trainer.limit_train_batches, int) else 60
     fits: dict[str, list[float]] = {"default": [], "move_batch": []}
     try:
         for _ in range(max(0, known.fits)):
             for name in ("move_batch", "default"):
-                PointClassifier.transfer_batch_to_device = (
-                    ours_hook if name == "move_batch" else LightningModule.transfer_batch_to_device
+                RadarDataModule.transfer_batch_to_device = (
+                    ours_hook if name == "move_batch" else LightningDataModule.transfer_batch_to_device
                 )
                 fit = lightning.Trainer(
                     accelerator="cpu",
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> dict:
                 fit.fit(module, dm)
                 fits[name].append(round((time.perf_counter() - start) / steps * 1000, 1))
     finally:
-        PointClassifier.transfer_batch_to_device = ours_hook
+        RadarDataModule.transfer_batch_to_device = ours_hook
     first = batches[0]
     result = {
         "machine": f"{platform.machine()} {os.cpu_count()} cpus, torch {torch.__version__}, "

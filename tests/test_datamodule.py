@@ -494,3 +494,32 @@ def test_spread_feature_is_cached_on_the_full_window_and_assembled(root, cache):
     x = dm.eval_transform(window)
     kept = x.det_index[x.score_mask]
     assert torch.equal(x.x[x.score_mask, 5], window.spread[kept].float())
+
+
+def test_batch_transfer_moves_every_tensor_as_lightnings_default_and_leaves_lists(root, cache):
+    from lightning.fabric.utilities.apply_func import move_data_to_device
+
+    from radar_pyg.data.transfer import move_batch
+
+    dm = make_dm(root, cache, features="raw")
+    for device in (torch.device("cpu"), torch.device("meta")):
+        torch.manual_seed(0)
+        batch = next(iter(dm.train_dataloader()))
+        detections = batch.num_detections.tolist()
+        ours = dm.transfer_batch_to_device(batch, device, 0)
+        torch.manual_seed(0)
+        default = move_data_to_device(next(iter(dm.train_dataloader())), device)
+        assert sorted(ours.keys()) == sorted(default.keys())
+        for key in default.keys():
+            a, b = ours[key], default[key]
+            if isinstance(b, torch.Tensor):
+                assert a.device == b.device == device, key
+                assert a.dtype == b.dtype and a.shape == b.shape, key
+                if device.type == "cpu":
+                    assert torch.equal(a, b), key
+            else:
+                assert a == b, key
+        assert [len(u) for u in ours.uuid] == detections  # one uuid per original detection, untouched
+    # not a PyG batch: Lightning's own function
+    moved = move_batch({"x": torch.ones(2), "names": ["a"]}, "meta")
+    assert moved["x"].device == torch.device("meta") and moved["names"] == ["a"]

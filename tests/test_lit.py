@@ -258,28 +258,3 @@ def test_default_optimizer_is_the_thesis_sgd_and_arguments_are_checked():
         PointClassifier(FixedLogits(), num_classes=4, loss="ce")(
             Batch.from_data_list(scoring_windows(), follow_batch=FOLLOW)
         )
-
-
-def test_batch_transfer_moves_every_tensor_as_lightnings_default_and_leaves_lists():
-    from lightning.fabric.utilities.apply_func import move_data_to_device
-
-    from radar_pyg.lit.transfer import move_batch
-
-    module = PointClassifier(FixedLogits(), num_classes=3, loss="ce")
-    for device in (torch.device("cpu"), torch.device("meta")):
-        ours = module.transfer_batch_to_device(Batch.from_data_list(scoring_windows(), follow_batch=FOLLOW), device, 0)
-        default = move_data_to_device(Batch.from_data_list(scoring_windows(), follow_batch=FOLLOW), device)
-        assert sorted(ours.keys()) == sorted(default.keys())
-        for key in default.keys():
-            a, b = ours[key], default[key]
-            if isinstance(b, torch.Tensor):
-                assert a.device == b.device == device, key
-                assert a.dtype == b.dtype and a.shape == b.shape, key
-                if device.type == "cpu":
-                    assert torch.equal(a, b), key
-            else:
-                assert a == b, key
-        assert ours.uuid == [["a0", "a1", "a2", "a3"], ["b0", "b1", "b2"]]
-    # not a PyG batch: Lightning's own function
-    moved = move_batch({"x": torch.ones(2), "names": ["a"]}, "meta")
-    assert moved["x"].device == torch.device("meta") and moved["names"] == ["a"]

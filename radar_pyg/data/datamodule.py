@@ -88,6 +88,7 @@ from radar_pyg.data.sources import (
     static_class,
 )
 from radar_pyg.data.splits import TEST_CATEGORY, TRAIN_CATEGORY, split_sequences
+from radar_pyg.data.transfer import move_batch
 from radar_pyg.io.odometry import ODOMETRY_MODES
 
 __all__ = [
@@ -412,6 +413,11 @@ class RadarDataModule(LightningDataModule):
             follow_batch=["dropped_pos"],
             worker_init_fn=LoaderWorkerInit(rank),
         )
+
+    def transfer_batch_to_device(self, batch, device: torch.device, dataloader_idx: int):
+        """The batch's tensors to ``device``, its lists (``uuid``, ``sequence``) left as they are
+        (:func:`radar_pyg.data.transfer.move_batch`; Lightning's default walks every uuid string)."""
+        return move_batch(batch, device)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)

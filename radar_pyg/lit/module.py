@@ -20,7 +20,6 @@ from radar_pyg.lit.losses import LOSSES, PointLoss
 from radar_pyg.lit.metrics import DetectionPredictions, every_detection_once, point_metrics
 from radar_pyg.lit.operating_point import choose_static_threshold, static_decision
 from radar_pyg.lit.schedules import fill_schedule_length
-from radar_pyg.lit.transfer import move_batch
 
 LOSS_POINTS = ("all", "unique")
 OPERATING_POINTS = ("argmax", "val")
@@ -188,11 +187,6 @@ class PointClassifier(LightningModule):
     @staticmethod
     def _num_windows(batch) -> int:
         return int(getattr(batch, "num_graphs", 1) or 1)
-
-    def transfer_batch_to_device(self, batch: Any, device: torch.device, dataloader_idx: int) -> Any:
-        """The batch's tensors to ``device``, its lists (``uuid``, ``sequence``) left as they are
-        (:func:`radar_pyg.lit.transfer.move_batch`: Lightning's default walks every uuid string)."""
-        return move_batch(batch, device)
 
     def training_step(self, batch, batch_idx: int) -> Tensor:
         loss = self._loss(self(batch), batch)

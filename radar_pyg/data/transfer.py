@@ -7,7 +7,8 @@ list attribute in turn. A radar batch carries one ``uuid`` string per original d
 already on took a sizeable share of a RADAR-DGCNN step (measured in docs/benchmarks.md,
 "Moving a batch to the device"). :func:`move_batch` hands ``Data.to`` the names of the
 tensor attributes, so lists, strings and numbers are left as they are (they are not device
-data) and every tensor moves exactly as with the default.
+data) and every tensor moves exactly as with the default. ``RadarDataModule`` uses it as its
+``transfer_batch_to_device`` hook (Lightning takes a data module's hook over the model's).
 """
 
 from __future__ import annotations
