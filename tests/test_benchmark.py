@@ -88,7 +88,7 @@ def test_tables_agree_with_the_runs_results_json(tiny_bench):
         _results(out, "dgcnn", f)["test"]["f1_macro"] - _results(out, "radar_dgcnn", f)["test"]["f1_macro"]
         for f in (0, 1)
     ]
-    assert [r["method"] for r in paired] == ["dgcnn"] and int(paired[0]["folds"]) == 2
+    assert [r["method"] for r in paired] == ["dgcnn"] and int(paired[0]["pairs"]) == 2
     assert float(paired[0]["mean_difference"]) == pytest.approx(statistics.mean(diffs), abs=1e-12)
     assert float(paired[0]["std_difference"]) == pytest.approx(statistics.stdev(diffs), abs=1e-12)
     complexity = {r["method"]: r for r in _read_csv(out / "table_5_2.csv")}

@@ -72,6 +72,24 @@ def test_ablation_rows_and_per_class_means(tmp_path):
     assert math.isnan(paired["radgt"][4])  # no spread: no t statistic
 
 
+def test_paired_comparison_pairs_runs_by_fold_and_seed(tmp_path):
+    """On the official split (fold None) the pairs are the seeds both methods ran; a seed one
+    method lacks is left out, and the spread is that of the per-seed differences."""
+    scores = {"radar_dgcnn": {0: 0.50, 1: 0.60, 2: 0.55}, "radgt": {0: 0.52, 1: 0.61, 2: 0.59, 3: 0.9}}
+    runs = []
+    for method, by_seed in scores.items():
+        for seed, f1 in by_seed.items():
+            run_dir = tmp_path / method / f"seed{seed}"
+            run_dir.mkdir(parents=True)
+            runs.append(Run(method, None, seed, run_dir, _doc(f1, [0.2, 0.4, 0.9], FULL)))
+    bench = Benchmark(tmp_path, {"settings": {"methods": {}}}, list(scores), runs, [])
+    (row,) = table_paired(bench, bench.methods).csv_rows
+    diffs = [0.02, 0.01, 0.04]  # seeds 0-2; radgt's seed 3 has no partner
+    assert row[0] == "radgt" and row[1] == 3
+    assert row[2] == pytest.approx(statistics.mean(diffs)) and row[3] == pytest.approx(statistics.stdev(diffs))
+    assert row[4] == pytest.approx(statistics.mean(diffs) / (statistics.stdev(diffs) / math.sqrt(3)))
+
+
 def test_cluster_table_reads_per_cluster_scores_and_skips_without(tmp_path):
     bench = _bench(
         tmp_path,

@@ -4,7 +4,9 @@
 job list) and every job's ``runs/<method>/<version>/results.json``; a job without one is
 missing (listed, not scored). :func:`fold_scores` averages a method's seeds within each fold,
 so the spread over folds is the fold-to-fold spread (with one fold, the official split, the
-spread is over the seeds). A class's F1 in a run is NaN when the class is neither in that
+spread is over the seeds); :func:`run_scores` keys every run by its (fold, seed), the unit
+of a paired comparison (two methods' runs of one fold and seed share the split and the seed).
+A class's F1 in a run is NaN when the class is neither in that
 run's test detections nor predicted (its row and column of the confusion matrix are zero),
 the convention of torchmetrics' macro average, so it does not pull the class's mean to 0.
 """
@@ -91,6 +93,11 @@ def fold_scores(runs: list[Run], value) -> dict[Optional[int], float]:
         finite = [v for v in values if not math.isnan(v)]
         out[fold] = float(np.mean(finite)) if finite else math.nan
     return out
+
+
+def run_scores(runs: list[Run], value) -> dict[tuple[Optional[int], int], float]:
+    """``(fold, seed) -> value(run)`` of every run (a benchmark has one job per method, fold and seed)."""
+    return {(r.fold, r.seed): value(r) for r in runs}
 
 
 def mean_std(values) -> tuple[float, float, int]:

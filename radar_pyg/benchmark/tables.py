@@ -15,9 +15,12 @@ comment="#")`` reads them), each headed by the data, folds, seeds, machine and c
   (``radar_dgcnn`` = GFSM and TSM off, ``radgt_no_gfsm``, ``radgt_no_tsm``, ``radgt``), per-class F1;
 * ``table_8.csv`` (Table 8 shape): cluster classifiers (runs whose results.json has
   ``per_cluster``), by feature vector, F1-macro per cluster and per detection;
-* ``paired_vs_radar_dgcnn.csv``: each method against ``radar_dgcnn`` on the folds both have:
-  mean and sample std of the per-fold F1-macro differences, and the paired t-test
-  (``scipy.stats.ttest_rel``), so a difference can be read against the fold noise;
+* ``paired_vs_radar_dgcnn.csv``: each method against ``radar_dgcnn`` on the (fold, seed)
+  pairs both have (a fold's runs of one seed share the split and the seed): mean and sample
+  std of the per-pair F1-macro differences, and the paired t-test (``scipy.stats.ttest_rel``),
+  so a difference can be read against the fold and seed noise (on the official split the
+  pairs are the seeds; with k folds and s seeds there are k * s pairs, the s of one fold
+  sharing its split);
 * ``fold_scores.csv``: every run's scores (method, fold, seed), what the other tables are made of;
 * the plots of :mod:`radar_pyg.benchmark.plots`.
 
@@ -33,7 +36,15 @@ import math
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-from radar_pyg.benchmark.collect import METRICS, Benchmark, Run, fold_scores, load_runs, mean_std, spread_values
+from radar_pyg.benchmark.collect import (
+    METRICS,
+    Benchmark,
+    Run,
+    load_runs,
+    mean_std,
+    run_scores,
+    spread_values,
+)
 
 REFERENCE = "radar_dgcnn"
 ABLATION = {
@@ -238,22 +249,24 @@ def table_clusters(bench: Benchmark, methods: Sequence[str]) -> Table:
 
 
 def table_paired(bench: Benchmark, methods: Sequence[str]) -> Table:
-    """Each method against radar_dgcnn over the same folds (module docstring)."""
+    """Each method against radar_dgcnn over the same (fold, seed) pairs (module docstring)."""
     from scipy.stats import ttest_rel
 
-    cols = ["method", "folds", f"F1 − {REFERENCE} (mean)", "std of differences", "paired t", "p (two-sided)"]
-    csv_cols = ["method", "folds", "mean_difference", "std_difference", "t", "p"]
-    t = Table("paired_vs_radar_dgcnn", f"Paired comparison with {REFERENCE}: F1-macro per fold", cols, csv_cols)
+    cols = ["method", "pairs (fold, seed)", f"F1 − {REFERENCE} (mean)", "std of differences", "paired t"]
+    cols.append("p (two-sided)")
+    csv_cols = ["method", "pairs", "mean_difference", "std_difference", "t", "p"]
+    title = f"Paired comparison with {REFERENCE}: F1-macro per fold and seed"
+    t = Table("paired_vs_radar_dgcnn", title, cols, csv_cols)
     if not bench.runs_of(REFERENCE):
         t.note = f"skipped: {REFERENCE} has no finished run to compare with"
         return t
-    ref = fold_scores(bench.runs_of(REFERENCE), lambda r: r.metric("f1_macro"))
+    ref = run_scores(bench.runs_of(REFERENCE), lambda r: r.metric("f1_macro"))
     for method in methods:
         if method == REFERENCE or not bench.runs_of(method):
             continue
-        own = fold_scores(bench.runs_of(method), lambda r: r.metric("f1_macro"))
-        folds = sorted((f for f in own if f in ref), key=lambda f: -1 if f is None else f)
-        a, b = [own[f] for f in folds], [ref[f] for f in folds]
+        own = run_scores(bench.runs_of(method), lambda r: r.metric("f1_macro"))
+        pairs = sorted((key for key in own if key in ref), key=lambda key: (-1 if key[0] is None else key[0], key[1]))
+        a, b = [own[key] for key in pairs], [ref[key] for key in pairs]
         diff_mean, diff_std, n = mean_std([x - y for x, y in zip(a, b)])
         stat, p = (math.nan, math.nan)
         if n > 1 and diff_std > 1e-9:  # identical differences (up to rounding): no t statistic
