@@ -277,6 +277,19 @@ def test_train_num_points_sets_only_the_training_windows(root, cache):
         RadarDataModule(root=str(root), train_num_points=0)
 
 
+def test_position_scale_divides_the_position_columns_by_one_length(root, cache):
+    plain = make_dm(root, cache)
+    dm = make_dm(root, cache, position_scale=2.0)
+    assert dm.feature_mean == plain.feature_mean  # the means are still subtracted
+    assert dm.feature_std[:3] == [2.0, 2.0, 2.0] and dm.feature_std[3:] == plain.feature_std[3:]
+    window = dm.subsets["test"][0]
+    mean = torch.tensor(plain.feature_mean[:3])
+    assert torch.allclose(window.x[:, :3], (window.pos - mean) / 2.0, atol=1e-5)
+    assert torch.allclose(window.x[:, 3:], plain.subsets["test"][0].x[:, 3:])
+    with pytest.raises(ValueError, match="position_scale"):
+        RadarDataModule(root=str(root), position_scale=0.0)
+
+
 @pytest.mark.parametrize("num_points", [120, 400])  # below (drop) and above (repeat) M
 def test_every_test_detection_is_scored_exactly_once(root, cache, num_points):
     dm = make_dm(root, cache, num_points=num_points)

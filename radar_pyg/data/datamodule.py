@@ -31,16 +31,12 @@ drive are near copies; a window-level split leaks):
   are then not the default val.
 * **predict** = the test sequences.
 
-Per window (``radar_pyg.transforms``):
-
-* cached once (``pre_transform``, on the full window, so degree and GFT are exact on the
-  original cloud): ``RadiusGraph(radius, sigma) -> NodeDegree -> NeighbourhoodSpread ->
-  GraphFourierFeatures`` (only the parts the feature list needs: ``deg``, ``spread``, ``gft_*``);
-* train (per access): ``FixedPoints(train_num_points, mode=train_selection)`` (random each
-  time) ``-> RadiusGraph -> AssembleFeatures -> RadarAugmentation`` (if ``augment``);
-* val / test / predict: ``FixedPoints(num_points, mode=eval_selection, seed=seed)``
-  (deterministic per window; ``"proxy"`` is label-free) ``-> RadiusGraph ->
-  AssembleFeatures``, no augmentation.
+Per window (:mod:`radar_pyg.data.pipeline`): the graph features the feature list needs
+(``deg``, ``spread``, ``gft_*``) cached once on the full window, so they are exact on the
+original cloud; at each access ``FixedPoints`` (train: ``train_num_points``,
+``train_selection``, random each time; val / test / predict: ``num_points``,
+``eval_selection``, seeded per window) ``-> RadiusGraph -> AssembleFeatures``, then
+``RadarAugmentation`` on training windows if ``augment``.
 
 With ``standardize`` the columns of ``x`` are standardised by the mean / std of the
 *train split* (every cached detection once, from the cache's ``meta.json``). Class weights
@@ -51,21 +47,16 @@ With ``standardize`` the columns of ``x`` are standardised by the mean / std of 
 ``prepare_data`` does the one-time processing (the processed-window cache);
 ``setup`` re-opens the cache (cheap) and builds the splits.
 
-Distributed runs (``torch.distributed`` initialised, world size > 1, e.g. Lightning DDP):
-val / test / predict loaders use :class:`EvalDistributedSampler`, so every window is
-evaluated on exactly one process (the ``DistributedSampler`` Lightning would inject pads
-with repeats) and torchmetrics' cross-process sync counts each detection once. Lightning
-keeps it (it replaces only samplers that are not a ``DistributedSampler``); train gets
-Lightning's shuffling ``DistributedSampler``. Loader workers run one torch thread each.
+Distributed runs (world size > 1, e.g. Lightning DDP): val / test / predict loaders use
+:class:`EvalDistributedSampler` (:mod:`radar_pyg.data.loaders`), so torchmetrics' sync counts
+each detection once; train gets Lightning's shuffling ``DistributedSampler``.
 """
 
 from __future__ import annotations
 
 import torch
 from lightning import LightningDataModule
-from torch.utils.data import WeightedRandomSampler
 from torch_geometric.loader import DataLoader
-from torch_geometric.transforms import Compose
 
 from radar_pyg._validate import check_choice, check_int, check_real
 from radar_pyg.classes import get_mapping
@@ -73,9 +64,10 @@ from radar_pyg.data.builtin import BUILTIN
 from radar_pyg.data.cache import feature_mean_std
 from radar_pyg.data.class_weights import WEIGHTINGS, weights_by_name
 from radar_pyg.data.dataset import RadarScenesWindows
-from radar_pyg.data.loaders import EvalDistributedSampler, LoaderWorkerInit
+from radar_pyg.data.loaders import EvalDistributedSampler, LoaderWorkerInit, window_loader
 from radar_pyg.data.loaders import distributed_rank_world as _distributed_rank_world
 from radar_pyg.data.nuscenes_dataset import NUSCENES_DEFAULTS, NuScenesOptions, reader_kwargs
+from radar_pyg.data.pipeline import access_transform, cached_transform
 from radar_pyg.data.sampling import class_presence, repeat_factors
 from radar_pyg.data.sources import (
     DEFAULT_MAPPING,
@@ -137,6 +129,11 @@ class RadarDataModule(LightningDataModule):
         features: preset of ``radar_pyg.transforms.FEATURE_PRESETS`` or a list of attributes.
         velocity: the velocity attribute ``v`` of the features (and of the GFT).
         standardize: standardise ``x`` by the train split's per-column mean / std.
+        position_scale: with ``standardize``, divide the position columns (``pos_x/y/z``)
+            by this one length (m) instead of their own std (their mean is still
+            subtracted): ``x' = (x - mean_x) / position_scale``. ``None``: their std (on
+            sim-default 18.8 m and 14.8 m, so a 1 m neighbourhood's offsets
+            ``p_j - p_i``, what EdgeConv's theta sees in Eq. 5.7, are ~0.05).
         radius, sigma: radius graph (m) and Gaussian weight width (thesis Eqs. 5.2, 5.3).
         gft_method: method of ``GraphFourierFeatures``.
         batch_size, num_workers: loaders (persistent workers when ``num_workers > 0``, one
@@ -184,6 +181,7 @@ class RadarDataModule(LightningDataModule):
         features: str | list[str] = "thesis",
         velocity: str = "vr_compensated",
         standardize: bool = True,
+        position_scale: float | None = None,
         radius: float = 1.0,
         sigma: float = 0.5,
         gft_method: str = "chebyshev",
@@ -225,6 +223,9 @@ class RadarDataModule(LightningDataModule):
         train_num_points = num_points if train_num_points is None else train_num_points
         check_int(train_num_points, "train_num_points", minimum=1, owner="RadarDataModule")
         check_real(radius, "radius", 0, low_open=True, unit="m", owner="RadarDataModule")
+        if position_scale is not None:
+            check_real(position_scale, "position_scale", 0, low_open=True, unit="m", owner="RadarDataModule")
+        self.position_scale = None if position_scale is None else float(position_scale)
         check_real(sigma, "sigma", 0, low_open=True, unit="m", owner="RadarDataModule")
         self.nuscenes = NuScenesOptions(**nuscenes) if isinstance(nuscenes, dict) else nuscenes
         self._reader_kwargs = reader_kwargs(fmt, self.nuscenes, stride_ms)  # {} for RadarScenes
@@ -289,39 +290,24 @@ class RadarDataModule(LightningDataModule):
 
     # ------------------------------------------------------------------ transforms
     def pre_transform(self):
-        """The cached per-window transform (only the graph features the feature list uses)."""
-        from radar_pyg.transforms import DropEdges, GraphFourierFeatures, NeighbourhoodSpread, NodeDegree, RadiusGraph
-
-        names = set(self._assembler.features)
-        gft_fields = tuple(n[4:] for n in self._assembler.features if n.startswith("gft_"))
-        steps = []
-        if names & {"deg", "spread"} or gft_fields:
-            steps.append(RadiusGraph(r=self.radius, sigma=self.sigma))
-        if "deg" in names:
-            steps.append(NodeDegree())
-        if "spread" in names:
-            steps.append(NeighbourhoodSpread())
-        if gft_fields:
-            steps.append(GraphFourierFeatures(fields=gft_fields, method=self.gft_method))
-        return Compose([*steps, DropEdges()]) if steps else None
+        """The cached per-window transform (:func:`radar_pyg.data.pipeline.cached_transform`)."""
+        return cached_transform(self._assembler.features, self.radius, self.sigma, self.gft_method)
 
     def _access_transform(self, train: bool):
-        from radar_pyg.transforms import AssembleFeatures, FixedPoints, RadarAugmentation, RadiusGraph
-
-        if train:
-            fixed = FixedPoints(self.train_num_points, mode=self.train_selection, static_class=self.static_class)
-        else:
-            fixed = FixedPoints(
-                self.num_points, mode=self.eval_selection, static_class=self.static_class, seed=self.seed
-            )
-        steps = [
-            fixed,
-            RadiusGraph(r=self.radius, sigma=self.sigma),
-            AssembleFeatures(self.features, velocity=self.velocity, mean=self.feature_mean, std=self.feature_std),
-        ]
-        if train and self.augment:
-            steps.append(RadarAugmentation())
-        return Compose(steps)
+        """:func:`radar_pyg.data.pipeline.access_transform` of the training or the eval windows."""
+        return access_transform(
+            self.train_num_points if train else self.num_points,
+            self.train_selection if train else self.eval_selection,
+            self.static_class,
+            self.radius,
+            self.sigma,
+            self.features,
+            self.velocity,
+            self.feature_mean,
+            self.feature_std,
+            seed=None if train else self.seed,
+            augment=train and self.augment,
+        )
 
     @property
     def train_transform(self):
@@ -373,7 +359,13 @@ class RadarDataModule(LightningDataModule):
             )
         self.class_weights = weights_by_name(self.class_weighting, self.class_counts)
         if self.standardize:
-            self.feature_mean, self.feature_std = feature_mean_std(ds.feature_moments(train), self._assembler.features)
+            names = self._assembler.features
+            self.feature_mean, self.feature_std = feature_mean_std(ds.feature_moments(train), names)
+            if self.position_scale is not None:
+                self.feature_std = [
+                    self.position_scale if name in ("pos_x", "pos_y", "pos_z") else sd
+                    for name, sd in zip(names, self.feature_std)
+                ]
         train_tf, eval_tf = self.train_transform, self.eval_transform
         self.subsets = {
             "train": ds.subset(train, transform=train_tf),  # held in memory below, when asked
@@ -388,7 +380,7 @@ class RadarDataModule(LightningDataModule):
             self.repeat_factors = repeat_factors(class_presence(labels, self.num_classes), self.repeat_threshold)
 
     # ------------------------------------------------------------------ loaders
-    def _loader(self, split: str, shuffle: bool):
+    def _loader(self, split: str):
         if not self.subsets:
             self.setup()
         ds = self.subsets[split]
@@ -399,20 +391,10 @@ class RadarDataModule(LightningDataModule):
                 f"the {split} split has no window (sequences: {self.splits[split]}); "
                 f"check {split_source(self.source, self.dataset.raw_root)} or val_fraction / fold"
             )
-        rank, world = _distributed_rank_world()
-        sampler = EvalDistributedSampler(ds, world, rank) if split != "train" and world > 1 else None
-        if split == "train" and self.repeat_factors is not None:  # Lightning wraps it under DDP
-            sampler, shuffle = WeightedRandomSampler(self.repeat_factors, len(ds), replacement=True), False
-        return DataLoader(
-            ds,
-            batch_size=self.batch_size,
-            shuffle=shuffle,
-            sampler=sampler,
-            num_workers=self.num_workers,
-            persistent_workers=self.num_workers > 0,
-            follow_batch=["dropped_pos"],
-            worker_init_fn=LoaderWorkerInit(rank),
-        )
+        train = split == "train"
+        factors = self.repeat_factors if train else None
+        world = _distributed_rank_world()  # a module attribute, so tests can emulate a process group
+        return window_loader(ds, self.batch_size, self.num_workers, train, factors, rank_world=world)
 
     def transfer_batch_to_device(self, batch, device: torch.device, dataloader_idx: int):
         """The batch's tensors to ``device``, its lists (``uuid``, ``sequence``) left as they are
@@ -420,13 +402,13 @@ class RadarDataModule(LightningDataModule):
         return move_batch(batch, device)
 
     def train_dataloader(self) -> DataLoader:
-        return self._loader("train", shuffle=True)
+        return self._loader("train")
 
     def val_dataloader(self) -> DataLoader:
-        return self._loader("val", shuffle=False)
+        return self._loader("val")
 
     def test_dataloader(self) -> DataLoader:
-        return self._loader("test", shuffle=False)
+        return self._loader("test")
 
     def predict_dataloader(self) -> DataLoader:
-        return self._loader("test", shuffle=False)
+        return self._loader("test")

@@ -1,5 +1,6 @@
-"""The loader pieces of :class:`~radar_pyg.data.datamodule.RadarDataModule`: the sampler of
-distributed evaluation and the ``worker_init_fn`` of every loader.
+"""The loaders of :class:`~radar_pyg.data.datamodule.RadarDataModule`: :func:`window_loader`
+(one split's PyG ``DataLoader``), the sampler of distributed evaluation and the
+``worker_init_fn`` of every loader.
 
 Distributed runs (``torch.distributed`` initialised, world size > 1): val / test / predict
 loaders use :class:`EvalDistributedSampler`, so every window is evaluated on exactly one
@@ -13,7 +14,8 @@ import os
 from typing import Iterator
 
 import torch
-from torch.utils.data import DistributedSampler
+from torch.utils.data import DistributedSampler, WeightedRandomSampler
+from torch_geometric.loader import DataLoader
 
 
 class EvalDistributedSampler(DistributedSampler):
@@ -61,3 +63,37 @@ class LoaderWorkerInit:
             from lightning.fabric.utilities.seed import pl_worker_init_function
 
             pl_worker_init_function(worker_id, rank=self.rank)
+
+
+def window_loader(
+    dataset,
+    batch_size: int,
+    num_workers: int,
+    train: bool,
+    repeat_factors: torch.Tensor | None = None,
+    rank_world: tuple[int, int] | None = None,
+) -> DataLoader:
+    """One split's PyG ``DataLoader`` of windows (``dropped_pos`` batched with its own vector).
+
+    Training: shuffled, or drawn with replacement in proportion to ``repeat_factors`` (one
+    per window; Lightning wraps the sampler under DDP). Evaluation: in order, split over the
+    processes by :class:`EvalDistributedSampler` when ``rank_world`` (default
+    :func:`distributed_rank_world`) has more than one. Persistent workers when
+    ``num_workers > 0``, each initialised by :class:`LoaderWorkerInit`.
+    """
+    rank, world = distributed_rank_world() if rank_world is None else rank_world
+    sampler, shuffle = None, train
+    if not train and world > 1:
+        sampler = EvalDistributedSampler(dataset, world, rank)
+    if train and repeat_factors is not None:
+        sampler, shuffle = WeightedRandomSampler(repeat_factors, len(dataset), replacement=True), False
+    return DataLoader(
+        dataset,
+        batch_size=batch_size,
+        shuffle=shuffle,
+        sampler=sampler,
+        num_workers=num_workers,
+        persistent_workers=num_workers > 0,
+        follow_batch=["dropped_pos"],
+        worker_init_fn=LoaderWorkerInit(rank),
+    )
