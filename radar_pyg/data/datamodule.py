@@ -131,9 +131,9 @@ class RadarDataModule(LightningDataModule):
         standardize: standardise ``x`` by the train split's per-column mean / std.
         position_scale: with ``standardize``, divide the position columns (``pos_x/y/z``)
             by this one length (m) instead of their own std (their mean is still
-            subtracted): ``x' = (x - mean_x) / position_scale``. ``None``: their std (on
-            sim-default 18.8 m and 14.8 m, so a 1 m neighbourhood's offsets
-            ``p_j - p_i``, what EdgeConv's theta sees in Eq. 5.7, are ~0.05).
+            subtracted): ``x' = (x - mean_x) / position_scale``, so the offsets ``p_j - p_i``
+            of a neighbourhood (what EdgeConv's theta sees, Eq. 5.7) are in units of it.
+            ``None``: their std (measured: docs/learning.md, "More factors").
         radius, sigma: radius graph (m) and Gaussian weight width (thesis Eqs. 5.2, 5.3).
         gft_method: method of ``GraphFourierFeatures``.
         batch_size, num_workers: loaders (persistent workers when ``num_workers > 0``, one
