@@ -288,6 +288,8 @@ def test_position_scale_divides_the_position_columns_by_one_length(root, cache):
     assert torch.allclose(window.x[:, 3:], plain.subsets["test"][0].x[:, 3:])
     with pytest.raises(ValueError, match="position_scale"):
         RadarDataModule(root=str(root), position_scale=0.0)
+    with pytest.raises(ValueError, match="position_scale.*standardize=True"):
+        RadarDataModule(root=str(root), position_scale=2.0, standardize=False)
 
 
 @pytest.mark.parametrize("num_points", [120, 400])  # below (drop) and above (repeat) M

@@ -225,6 +225,8 @@ class RadarDataModule(LightningDataModule):
         check_real(radius, "radius", 0, low_open=True, unit="m", owner="RadarDataModule")
         if position_scale is not None:
             check_real(position_scale, "position_scale", 0, low_open=True, unit="m", owner="RadarDataModule")
+            if not standardize:
+                raise ValueError("RadarDataModule: position_scale scales standardised positions; set standardize=True")
         self.position_scale = None if position_scale is None else float(position_scale)
         check_real(sigma, "sigma", 0, low_open=True, unit="m", owner="RadarDataModule")
         self.nuscenes = NuScenesOptions(**nuscenes) if isinstance(nuscenes, dict) else nuscenes
