@@ -1,7 +1,6 @@
 # The longer CPU profile: 3x the quick profile's optimiser steps (72 epochs of 60 batches,
 # 4320 steps; cosine over the 72 epochs), validation on the four validation drives every 8th
-# epoch. About 20 minutes alone on a 2-core CPU, 39 beside another run (docs/learning.md,
-# "The longer profile"):
+# epoch. Its measured times and scores: docs/learning.md, "The longer profile":
 #   python -m radar_pyg.fit --config experiments/radar_dgcnn.yaml --trainer experiments/trainer/long_cpu.yaml
 accelerator: auto
 max_epochs: 72
