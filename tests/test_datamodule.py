@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from itertools import combinations
 from pathlib import Path
 
@@ -145,6 +146,30 @@ def test_builtin_validation_drives_extend_the_dataset_without_changing_it():
     assert RadarDataModule(num_workers=0, val_sequences=["sequence_1"]).val_sequences == ["sequence_1"]
     with pytest.raises(ValueError, match="either val_sequences or fold"):
         RadarDataModule(num_workers=0, fold=1, val_sequences=["sequence_1"])
+
+
+def test_extra_training_drives_extend_the_dataset_without_changing_it(tmp_path, monkeypatch):
+    """sim-default-4x is sim-default's 20 drives byte for byte plus 36 training drives; the
+    validation drives and the test split stay the same, and sim-default keeps its cache key."""
+    from radar_pyg.data.builtin import BUILTIN, SimSpec, builtin_root, spec_key
+
+    base, big = BUILTIN["sim-default"], BUILTIN["sim-default-4x"]
+    assert big.total == 56 and big.categories == base.categories + ["train"] * 36
+    assert big.val_names == base.val_names and spec_key(big) != spec_key(base)
+    assert spec_key(SimSpec(16, 30.0, 0, val_sequences=4, extra_train_sequences=0)) == spec_key(base)
+    small, more = SimSpec(2, 1.0, 0, val_sequences=1), SimSpec(2, 1.0, 0, val_sequences=1, extra_train_sequences=1)
+    monkeypatch.setitem(BUILTIN, "_t_small", small)
+    monkeypatch.setitem(BUILTIN, "_t_more", more)
+    a, b = builtin_root("_t_small", tmp_path, progress=False), builtin_root("_t_more", tmp_path, progress=False)
+    for name in ("sequence_1", "sequence_2", "sequence_3"):
+        assert (a / "data" / name / "radar_data.h5").read_bytes() == (b / "data" / name / "radar_data.h5").read_bytes()
+    assert not (a / "data" / "sequence_4").exists() and (b / "data" / "sequence_4" / "radar_data.h5").is_file()
+    cats = json.loads((b / "data" / "sequences.json").read_text())["sequences"]
+    assert (
+        [cats[f"sequence_{i}"]["category"] for i in range(1, 5)]
+        == more.categories
+        == ["train", "validation", "train", "train"]
+    )
 
 
 @pytest.mark.parametrize(

@@ -30,21 +30,30 @@ class SimSpec:
     ``val_sequences`` more drives of category "train" that are the dataset's **model
     validation split** (:attr:`val_names`; what :class:`~radar_pyg.data.RadarDataModule`
     validates on by default, and where ``benchmarks/difficulty.py`` chooses its operating
-    point). Sequence i is drawn from seed ``(seed, i - 1)`` whatever the count, so adding
-    validation drives leaves the first ``sequences`` drives byte-identical."""
+    point), then ``extra_train_sequences`` more drives of category "train" that are only
+    trained on (more objects to learn from; the test and validation drives stay the same).
+    Sequence i is drawn from seed ``(seed, i - 1)`` whatever the count, so adding validation
+    or training drives leaves the drives before them byte-identical."""
 
     sequences: int
     duration: float
     seed: int = 0
     validation_fraction: float = 0.25
     val_sequences: int = 0
+    extra_train_sequences: int = 0
+
+    @property
+    def total(self) -> int:
+        """Number of drives written: ``sequences + val_sequences + extra_train_sequences``."""
+        return self.sequences + self.val_sequences + self.extra_train_sequences
 
     @property
     def categories(self) -> list[str]:
-        """Official category of each of the ``sequences + val_sequences`` drives, in order."""
+        """Official category of each of the :attr:`total` drives, in order."""
         from radar_pyg.sim.dataset import split_categories
 
-        return split_categories(self.sequences, self.validation_fraction) + ["train"] * self.val_sequences
+        extra = self.val_sequences + self.extra_train_sequences
+        return split_categories(self.sequences, self.validation_fraction) + ["train"] * extra
 
     @property
     def val_names(self) -> list[str]:
@@ -94,6 +103,7 @@ class NuScenesSimSpec:
 
 BUILTIN: dict[str, SimSpec | NuScenesSimSpec] = {
     "sim-default": SimSpec(sequences=16, duration=30.0, seed=0, val_sequences=4),
+    "sim-default-4x": SimSpec(sequences=16, duration=30.0, seed=0, val_sequences=4, extra_train_sequences=36),
     "sim-small": SimSpec(sequences=4, duration=15.0, seed=0),
     "sim-tiny": SimSpec(sequences=2, duration=4.0, seed=0, validation_fraction=0.5),
     "sim-nuscenes-default": NuScenesSimSpec(scenes=16, duration=20.0, seed=0, version="v1.0-trainval", val_scenes=4),
@@ -102,7 +112,10 @@ BUILTIN: dict[str, SimSpec | NuScenesSimSpec] = {
 """Named built-in datasets. sim-default: 16 x 30 s (about 960 windows of 500 ms: 12 train,
 4 test sequences in category "validation") plus 4 x 30 s that validate the model
 (sequence_17 ... sequence_20, category "train"; docs/learning.md, "A validation split that
-can choose a checkpoint"), sized so DGCNN trains in minutes on a 2-core CPU; sim-tiny: tests.
+can choose a checkpoint"), sized so DGCNN trains in minutes on a 2-core CPU; sim-default-4x:
+the same 20 drives byte for byte plus 36 training drives (sequence_21 ... sequence_56), so 4x
+the training drives (48) with the same validation and test detections (the quick profile's
+data: docs/learning.md, "Four times the training drives"); sim-tiny: tests.
 sim-nuscenes-default: the nuScenes dataroot of 16 x 20 s scenes (one window per 2 Hz key
 frame, about 640 windows: 12 scenes of the official ``train`` list, 4 of ``val``, the test
 split) plus 4 x 20 s ``train`` scenes that validate the model, version folder v1.0-trainval
@@ -147,8 +160,9 @@ def spec_key(spec: SimSpec | NuScenesSimSpec) -> str:
         return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
     spec_dict = asdict(spec)
-    if not spec_dict["val_sequences"]:  # keeps the keys of specs from before the field existed
-        del spec_dict["val_sequences"]
+    for field in ("val_sequences", "extra_train_sequences"):
+        if not spec_dict[field]:  # keeps the keys of specs from before the field existed
+            del spec_dict[field]
     payload = json.dumps(
         {
             "spec": spec_dict,
@@ -200,7 +214,7 @@ def builtin_root(name: str = "sim-default", cache_dir: str | os.PathLike | None 
     with atomic_dir(final, keep_existing=lambda p: p.joinpath(*marker).is_file()) as tmp:
         simulate_radarscenes(
             tmp,
-            spec.sequences + spec.val_sequences,
+            spec.total,
             spec.duration,
             spec.seed,
             categories=spec.categories,
