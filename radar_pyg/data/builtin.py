@@ -114,8 +114,9 @@ BUILTIN: dict[str, SimSpec | NuScenesSimSpec] = {
 (sequence_17 ... sequence_20, category "train"; docs/learning.md, "A validation split that
 can choose a checkpoint"), sized so DGCNN trains in minutes on a 2-core CPU; sim-default-4x:
 the same 20 drives byte for byte plus 36 training drives (sequence_21 ... sequence_56), so 4x
-the training drives (48) with the same validation and test detections (the quick profile's
-data: docs/learning.md, "Four times the training drives"); sim-tiny: tests.
+the training drives (48) with the same validation and test detections (an opt-in:
+``--data.init_args.builtin sim-default-4x``; docs/learning.md, "Four times the training
+drives"); sim-tiny: tests.
 sim-nuscenes-default: the nuScenes dataroot of 16 x 20 s scenes (one window per 2 Hz key
 frame, about 640 windows: 12 scenes of the official ``train`` list, 4 of ``val``, the test
 split) plus 4 x 20 s ``train`` scenes that validate the model, version folder v1.0-trainval
