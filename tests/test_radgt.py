@@ -153,27 +153,37 @@ def test_permuting_a_window_permutes_its_logits():
     torch.testing.assert_close(out_perm[40:], out[40:], rtol=1e-4, atol=1e-5)
 
 
-def test_fused_model_equals_the_plain_pyg_model():
+@pytest.mark.parametrize("offset_norm", [False, True])
+def test_fused_model_equals_the_plain_pyg_model(offset_norm):
     data = windows([25, 18, 30], seed=4)
+    torch.manual_seed(0)
     for gfsm in (True, False):
-        model = tiny(gfsm=gfsm)
+        model = tiny(gfsm=gfsm, offset_norm=offset_norm)
         torch.nn.init.normal_(model.fab.transform.weight, std=0.1) if gfsm else None
-        plain = tiny(gfsm=gfsm, fused=False)
+        plain = tiny(gfsm=gfsm, fused=False, offset_norm=offset_norm)
+        if offset_norm:  # the scale the first training batch sets, given to both
+            first = model.fab.edge if gfsm else model.convs[0]
+            first.offset_scale.copy_(torch.linspace(0.5, 4.0, IN))
+            first.offset_scale_set.fill_(True)
         plain.load_state_dict(model.state_dict())
         out1, out2 = model(data), plain(data)  # train mode: BatchNorm on batch statistics
         torch.testing.assert_close(out1, out2, rtol=1e-4, atol=1e-4)
         out1.square().sum().backward()
         out2.square().sum().backward()
-        for (name, p1), p2 in zip(model.named_parameters(), plain.parameters()):
-            torch.testing.assert_close(p1.grad, p2.grad, rtol=1e-3, atol=1e-4, msg=name)
+        for (name, p1), p2 in zip(model.named_parameters(), plain.parameters()):  # atol relative to the
+            scale = max(1.0, float(p2.grad.abs().max()))  # largest entry: float32 sums over all edges
+            torch.testing.assert_close(p1.grad, p2.grad, rtol=1e-3, atol=1e-4 * scale, msg=name)
         model.eval(), plain.eval()
         torch.testing.assert_close(model(data), plain(data), rtol=1e-4, atol=1e-5)
 
 
-def test_both_switches_off_is_radar_dgcnn():
+@pytest.mark.parametrize("offset_norm", [False, True])
+def test_both_switches_off_is_radar_dgcnn(offset_norm):
     data = windows([30, 22])
-    dgcnn = DGCNN(IN, C, k=4, conv_channels=(8, 8, 6), head_channels=(16,), dropout=0.0).eval()
-    baseline = tiny(gfsm=False, tsm=False).eval()
+    dgcnn = DGCNN(IN, C, k=4, conv_channels=(8, 8, 6), head_channels=(16,), dropout=0.0, offset_norm=offset_norm)
+    dgcnn(data)  # a training forward: sets the offset scale where offset_norm
+    dgcnn.eval()
+    baseline = tiny(gfsm=False, tsm=False, offset_norm=offset_norm).eval()
     baseline.load_state_dict(dgcnn.state_dict())  # the same modules, the same names
     torch.testing.assert_close(baseline(data), dgcnn(data), rtol=0, atol=0)
     assert count(RadGT(8, 6, gfsm=False, tsm=False)) == count(DGCNN(8, 6)) == 513_670

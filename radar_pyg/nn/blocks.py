@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 from torch_geometric.nn import EdgeConv
-from torch_geometric.utils import add_remaining_self_loops
+from torch_geometric.utils import add_remaining_self_loops, scatter
 
 from radar_pyg.neighbors import knn_table
 
@@ -202,11 +202,16 @@ class _EdgeMoments(torch.autograd.Function):
         return grad_a, grad_b, None, None, None
 
 
-def _fused_edge_conv(x: Tensor, lin: nn.Linear, bn: nn.BatchNorm1d, nbr: _Neighbourhood) -> Tensor:
-    r"""``Linear -> BatchNorm1d -> ReLU`` on every edge message ``[x_i, x_j - x_i]``, max
-    over N(i), computed per point: see :class:`EdgeConvLayer`."""
+def _fused_edge_conv(
+    x: Tensor, lin: nn.Linear, bn: nn.BatchNorm1d, nbr: _Neighbourhood, offset_scale: Optional[Tensor] = None
+) -> Tensor:
+    r"""``Linear -> BatchNorm1d -> ReLU`` on every edge message ``[x_i, D (x_j - x_i)]``
+    (``D = diag(offset_scale)``, the identity when None), max over N(i), computed per point:
+    see :class:`EdgeConvLayer`."""
     c_in = x.size(1)
     w_phi, w_theta = lin.weight[:, :c_in], lin.weight[:, c_in:]
+    if offset_scale is not None:  # theta D (p_j - p_i) = (theta D) (p_j - p_i)
+        w_theta = w_theta * offset_scale
     a = F.linear(x, w_phi - w_theta, lin.bias)  # (phi - theta) x_i (+ bias)
     b = F.linear(x, w_theta)  # theta x_j
     gamma = bn.weight if bn.affine else torch.ones_like(b[0])
@@ -278,17 +283,49 @@ class EdgeConvLayer(nn.Module):
 
     The kNN is :func:`radar_pyg.neighbors.knn_table`: exact, dense per window, no
     torch-cluster needed.
+
+    **Offset normalisation** (``offset_norm=True``): the edge function reads
+    :math:`\theta\cdot D(\mathbf{p}_j-\mathbf{p}_i)` with
+    :math:`D = \mathrm{diag}(1/r_1, \dots, 1/r_F)`, where
+    :math:`r_c = \sqrt{\tfrac1{|E'|}\sum_{(i,j)\in E'} (p_{jc}-p_{ic})^2}` is the RMS
+    offset of column c over the edges :math:`E'` (self loops excluded) of the **first
+    training batch** (a data-dependent initialisation, as Salimans & Kingma's for weight
+    normalisation; averaged over the processes of a distributed run), then fixed
+    (buffer ``offset_scale``, saved in checkpoints; 1 where :math:`r_c = 0`). It is
+    Eq. 5.7 with :math:`\theta' = \theta D`: the same function class, a different
+    parameterisation (the offsets' share of the BatchNorm input and their Adam step scale
+    with :math:`1/r_c`). Why: on standardised features the offsets of a 1 m radius graph
+    are ~0.03 in the position columns against ~1 for the absolute values
+    (docs/learning.md, "Offsets at their own scale"). Before the first training batch
+    (e.g. an untrained layer in eval) ``offset_scale`` is all ones: plain Eq. 5.7.
     """
 
-    def __init__(self, in_channels: int, out_channels: int, graph: str = "knn", k: int = 20):
+    def __init__(self, in_channels: int, out_channels: int, graph: str = "knn", k: int = 20, offset_norm: bool = False):
         super().__init__()
         if graph not in ("given", "knn", "knn_pos"):
             raise ValueError(f"EdgeConvLayer: graph={graph!r} must be 'given', 'knn' or 'knn_pos'")
         if graph != "given" and int(k) < 1:
             raise ValueError(f"EdgeConvLayer: k={k} must be >= 1")
         self.in_channels, self.out_channels = int(in_channels), int(out_channels)
-        self.graph, self.k = graph, int(k)
+        self.graph, self.k, self.offset_norm = graph, int(k), bool(offset_norm)
         self.conv = EdgeConv(shared_mlp([2 * self.in_channels, self.out_channels]), aggr="max")
+        if self.offset_norm:
+            self.register_buffer("offset_scale", torch.ones(self.in_channels))
+            self.register_buffer("offset_scale_set", torch.zeros((), dtype=torch.bool))
+
+    @torch.no_grad()
+    def _set_offset_scale(self, x: Tensor, nbr: _Neighbourhood) -> None:
+        """``offset_scale = 1 / RMS(p_j - p_i)`` per column over the real edges (class docstring)."""
+        src, tgt = nbr.edges()
+        keep = src != tgt
+        d = x.index_select(0, src[keep]) - x.index_select(0, tgt[keep])
+        stats = torch.cat([d.double().square().sum(0), d.new_tensor([d.size(0)], dtype=torch.float64)])
+        if torch.distributed.is_available() and torch.distributed.is_initialized():
+            torch.distributed.all_reduce(stats)
+        rms = (stats[:-1] / stats[-1].clamp_min(1)).sqrt()
+        scale = torch.where(rms > 1e-12, 1.0 / rms.clamp_min(1e-12), torch.ones_like(rms))
+        self.offset_scale.copy_(scale.to(self.offset_scale.dtype))
+        self.offset_scale_set.fill_(True)
 
     def _neighbourhood(self, x, batch, edge_index=None, pos=None, num_windows=None):
         if self.graph == "given":
@@ -329,6 +366,11 @@ class EdgeConvLayer(nn.Module):
             )
         mlp = self.conv.nn
         nbr = self._neighbourhood(x, batch, edge_index, pos, num_windows)
+        scale = None
+        if self.offset_norm:
+            if self.training and not bool(self.offset_scale_set):
+                self._set_offset_scale(x.detach(), nbr)
+            scale = self.offset_scale
         if (
             isinstance(mlp, nn.Sequential)
             and len(mlp) == 3
@@ -336,11 +378,22 @@ class EdgeConvLayer(nn.Module):
             and isinstance(mlp[1], nn.BatchNorm1d)
             and isinstance(mlp[2], nn.ReLU)
         ):
-            return _fused_edge_conv(x, mlp[0], mlp[1], nbr)
-        return self.conv(x, torch.stack(nbr.edges()))  # a replaced MLP: per-edge reference
+            return _fused_edge_conv(x, mlp[0], mlp[1], nbr, scale)
+        return self.reference(x, torch.stack(nbr.edges()))  # a replaced MLP: per-edge
+
+    def reference(self, x: Tensor, edge_index: Tensor) -> Tensor:
+        """The per-edge computation on ``edge_index`` (``[2, E]``, row 0 = j, row 1 = i, self loops
+        as given): ``self.conv`` (PyG's EdgeConv) itself, or with ``offset_norm`` its MLP on
+        ``[x_i, D (x_j - x_i)]`` max-aggregated per target (the current ``offset_scale``)."""
+        if not self.offset_norm:
+            return self.conv(x, edge_index)
+        src, tgt = edge_index
+        msg = self.conv.nn(torch.cat([x[tgt], (x[src] - x[tgt]) * self.offset_scale], dim=1))
+        return scatter(msg, tgt, dim=0, dim_size=x.size(0), reduce="max")
 
     def extra_repr(self) -> str:
-        return f"{self.in_channels}, {self.out_channels}, graph={self.graph!r}, k={self.k}"
+        norm = ", offset_norm=True" if self.offset_norm else ""
+        return f"{self.in_channels}, {self.out_channels}, graph={self.graph!r}, k={self.k}{norm}"
 
 
 __all__ = ["shared_mlp", "EdgeConvLayer"]

@@ -91,7 +91,10 @@ class DGCNN(nn.Module):
     1. EdgeConv 1 on the **first graph**: ``first_graph="radius"`` uses the precomputed
        ``data.edge_index`` (the radius graph of Eq. 5.2 from the RadiusGraph transform,
        self loops added); ``first_graph="knn"`` uses the ``k`` nearest neighbours in
-       ``data.pos`` (the spatial kNN graph of Wang et al.).
+       ``data.pos`` (the spatial kNN graph of Wang et al.). With ``offset_norm=True`` its
+       offsets :math:`\mathbf{p}_j-\mathbf{p}_i` enter Eq. 5.7 divided per column by their
+       RMS over the first training batch's edges (:class:`~radar_pyg.nn.blocks.EdgeConvLayer`,
+       "Offset normalisation": the same function class, reparameterised; off by default).
     2. EdgeConv 2..L on the **dynamic graph**: kNN (``k`` neighbours, the point itself
        included) recomputed at every forward in the feature space of the previous layer,
        within each window (``data.batch``).
@@ -147,6 +150,7 @@ class DGCNN(nn.Module):
         head_channels: Sequence[int] = (512, 256),
         dropout: float = 0.5,
         first_graph: str = "radius",
+        offset_norm: bool = False,
     ):
         super().__init__()
         if first_graph not in FIRST_GRAPHS:
@@ -158,7 +162,7 @@ class DGCNN(nn.Module):
         if not 0.0 <= float(dropout) < 1.0:
             raise ValueError(f"DGCNN: dropout={dropout} must be in [0, 1)")
         self.in_channels, self.num_classes = int(in_channels), int(num_classes)
-        self.k, self.first_graph = int(k), first_graph
+        self.k, self.first_graph, self.offset_norm = int(k), first_graph, bool(offset_norm)
         self.conv_channels = tuple(int(c) for c in conv_channels)
         self.head_channels = tuple(int(c) for c in head_channels)
 
@@ -166,7 +170,8 @@ class DGCNN(nn.Module):
         self.convs = nn.ModuleList()
         for layer, (c_in, c_out) in enumerate(zip(widths[:-1], widths[1:])):
             graph = ("given" if first_graph == "radius" else "knn_pos") if layer == 0 else "knn"
-            self.convs.append(EdgeConvLayer(c_in, c_out, graph=graph, k=self.k))
+            norm = self.offset_norm and layer == 0
+            self.convs.append(EdgeConvLayer(c_in, c_out, graph=graph, k=self.k, offset_norm=norm))
         local = sum(self.conv_channels)
         self.head: nn.Module = nn.Identity()  # head_channels=(): a bare classifier on [f || g]
         if self.head_channels:
@@ -196,7 +201,7 @@ class DGCNN(nn.Module):
     def extra_repr(self) -> str:
         return (
             f"in_channels={self.in_channels}, num_classes={self.num_classes}, k={self.k}, "
-            f"first_graph={self.first_graph!r}"
+            f"first_graph={self.first_graph!r}" + (", offset_norm=True" if self.offset_norm else "")
         )
 
 

@@ -33,7 +33,7 @@ def _edge_conv(layer: EdgeConvLayer, h: Tensor, batch: Tensor, num_windows: int,
     """``layer`` fused (its default) or as the plain ``torch_geometric.nn.EdgeConv`` on its graph."""
     if fused:
         return layer(h, batch, edge_index=edge_index, pos=pos, num_windows=num_windows)
-    return layer.conv(h, layer.build_graph(h.detach(), batch, edge_index, pos))
+    return layer.reference(h, layer.build_graph(h.detach(), batch, edge_index, pos))
 
 
 class FeatureAlignmentBlock(nn.Module):
@@ -57,12 +57,19 @@ class FeatureAlignmentBlock(nn.Module):
     PointNet's orthogonality regulariser is left out (the thesis names no extra loss).
     """
 
-    def __init__(self, channels: int, edge_channels: int = 64, mlp_channels: int = 128, fc_channels: int = 64):
+    def __init__(
+        self,
+        channels: int,
+        edge_channels: int = 64,
+        mlp_channels: int = 128,
+        fc_channels: int = 64,
+        offset_norm: bool = False,
+    ):
         super().__init__()
         if int(channels) < 1:
             raise ValueError(f"FeatureAlignmentBlock: channels={channels} must be >= 1")
         self.channels, self.widths = int(channels), (int(edge_channels), int(mlp_channels), int(fc_channels))
-        self.edge = EdgeConvLayer(self.channels, int(edge_channels), graph="given")
+        self.edge = EdgeConvLayer(self.channels, int(edge_channels), graph="given", offset_norm=offset_norm)
         self.mlp = shared_mlp([int(edge_channels), int(mlp_channels)])
         self.fc = nn.Sequential(nn.Linear(int(mlp_channels), int(fc_channels)), nn.ReLU())
         self.transform = nn.Linear(int(fc_channels), self.channels**2)
@@ -129,6 +136,12 @@ class RadGT(nn.Module):
     198,400, head 658,438); ``gfsm=False`` 949,638, ``tsm=False`` 484,358, both off 513,670
     (= ``DGCNN(8, 6)``); ``tests/test_radgt.py`` derives each from the layer sizes.
 
+    **Offset normalisation** (``offset_norm``, off by default): the EdgeConv on the radius
+    graph (the FAB's, or with ``gfsm=False`` the first of RADAR-DGCNN's) reads its offsets at
+    their own scale, as ``DGCNN(offset_norm=True)``
+    (:class:`~radar_pyg.nn.blocks.EdgeConvLayer`); both switches off with ``offset_norm`` is
+    ``DGCNN(offset_norm=True)``.
+
     **Attention graph** (``attention_graph``): ``"complete"`` (default, the thesis's global
     attention; dense ``[n, n]`` per window), ``"radius"`` (``data.edge_index`` + self-loops)
     or ``"knn"`` (``attention_k`` nearest in ``pos``): local attention for windows whose
@@ -163,6 +176,7 @@ class RadGT(nn.Module):
         head_channels: Sequence[int] = (512, 256),
         dropout: float = 0.5,
         fused: bool = True,
+        offset_norm: bool = False,
     ):
         super().__init__()
         if int(in_channels) < 1 or int(num_classes) < 2:
@@ -180,7 +194,7 @@ class RadGT(nn.Module):
         if not 0.0 <= float(dropout) < 1.0:
             raise ValueError(f"RadGT: dropout={dropout} must be in [0, 1)")
         self.in_channels, self.num_classes = int(in_channels), int(num_classes)
-        self.gfsm, self.tsm, self.fused = gfsm, tsm, bool(fused)
+        self.gfsm, self.tsm, self.fused, self.offset_norm = gfsm, tsm, bool(fused), bool(offset_norm)
         self.K, self.radius, self.sigma, self.partition, self.k = int(K), float(radius), float(sigma), partition, int(k)
         self.attention_graph, self.attention_k = attention_graph, int(attention_k)
         self.attention_channels, self.attention_blocks = int(attention_channels), int(attention_blocks)
@@ -189,7 +203,7 @@ class RadGT(nn.Module):
         self.pos_dim, self.dropout = int(pos_dim), float(dropout)
         self.head_channels = tuple(int(c) for c in head_channels)
         if gfsm:
-            self.fab = FeatureAlignmentBlock(self.in_channels)
+            self.fab = FeatureAlignmentBlock(self.in_channels, offset_norm=self.offset_norm)
             widths = (self.in_channels,) + tuple(int(c) for c in gfsm_channels)
             self.blocks = nn.ModuleList(
                 FeatureFusionBlock(a, b, self.K, int(pos_dim)) for a, b in zip(widths[:-1], widths[1:])
@@ -197,7 +211,9 @@ class RadGT(nn.Module):
         else:  # RADAR-DGCNN's EdgeConv module, with DGCNN's attribute names
             widths = (self.in_channels,) + tuple(int(c) for c in dgcnn_channels)
             self.convs = nn.ModuleList(
-                EdgeConvLayer(a, b, graph="given" if i == 0 else "knn", k=self.k)
+                EdgeConvLayer(
+                    a, b, graph="given" if i == 0 else "knn", k=self.k, offset_norm=self.offset_norm and i == 0
+                )
                 for i, (a, b) in enumerate(zip(widths[:-1], widths[1:]))
             )
         self.local_channels = sum(widths[1:])
@@ -266,6 +282,7 @@ class RadGT(nn.Module):
         return (
             f"in_channels={self.in_channels}, num_classes={self.num_classes}, gfsm={self.gfsm}, tsm={self.tsm}, "
             f"{local}, {attention}head_channels={self.head_channels}, dropout={self.dropout}, fused={self.fused}"
+            + (", offset_norm=True" if self.offset_norm else "")
         )
 
 
