@@ -25,6 +25,8 @@ model:
       head_channels: [512, 256]
       dropout: 0.5
       first_graph: radius       # EdgeConv 1 on the 1 m radius graph (Eq. 5.2)
+      offset_norm: true         # EdgeConv 1's offsets p_j - p_i at their own scale (a reparameterisation
+                                # of Eq. 5.7, not in the thesis; docs/learning.md, "Offsets at their own scale")
   loss: weighted_ce
   operating_point: val          # STATIC threshold chosen on the validation drives (docs/learning.md,
                                 # "512 training points"); test applies the last validation's choice

@@ -113,6 +113,11 @@ def test_composed_configs_read_their_pieces_relative_to_the_file(tmp_path):
     assert {k: radar["trainer"][k] for k in trainer} == trainer
     assert radar["model"]["optimizer"]["init_args"]["lr"] == 1e-3
     assert (radar["data"]["init_args"]["features"], dgcnn["data"]["init_args"]["features"]) == ("thesis", "raw")
+    assert (
+        radar["model"]["model"]["init_args"]["offset_norm"]
+        is dgcnn["model"]["model"]["init_args"]["offset_norm"]
+        is True
+    )
     for config in (radar, dgcnn):  # the methods differ in what they say only; the shared rest is the same
         config["data"]["init_args"].pop("features")
         config["model"]["model"]["init_args"].pop("first_graph")
@@ -130,6 +135,7 @@ def test_composed_configs_read_their_pieces_relative_to_the_file(tmp_path):
     )
     thesis = print_config("--config", str(REPO / "experiments" / "thesis" / "dgcnn_radarscenes.yaml"), cwd=tmp_path)
     assert swapped["data"] == thesis["data"] and swapped["trainer"] == thesis["trainer"]
+    assert thesis["model"]["model"]["init_args"]["offset_norm"] is False  # the thesis protocol: plain Eq. 5.7
 
 
 def test_schedule_of_the_main_job_follows_max_epochs():

@@ -3,6 +3,8 @@ sim-tiny data (simulated into a temporary cache, processed, trained, tested twic
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -28,6 +30,8 @@ def test_same_seed_same_test_f1_on_sim_tiny(tiny, cli_env, monkeypatch, tmp_path
         "3",
         "--run.test_checkpoint",
         "last",
+        "--model.model.init_args.offset_norm",  # as the main job: the scale set on the first batch
+        "true",
     ]
     torch.set_num_threads(1)
     a, b = fit(tiny, "repro", *args), fit(tiny, "repro", *args)
@@ -36,5 +40,10 @@ def test_same_seed_same_test_f1_on_sim_tiny(tiny, cli_env, monkeypatch, tmp_path
     assert a.results["num_detections"] == b.results["num_detections"] > 0
     assert a.results["test"] == b.results["test"]  # every score, to the last bit
     assert a.results["confusion_matrix"] == b.results["confusion_matrix"]
+    scale = [
+        torch.load(Path(r.run_dir) / "checkpoints" / "last.ckpt", weights_only=False)["state_dict"] for r in (a, b)
+    ]
+    key = "model.convs.0.offset_scale"
+    assert torch.equal(scale[0][key], scale[1][key]) and not torch.equal(scale[0][key], torch.ones_like(scale[0][key]))
     c = fit(tiny, "repro", *args, "--seed_everything", "1")
     assert c.results["confusion_matrix"] != a.results["confusion_matrix"]  # the seed matters
