@@ -113,14 +113,12 @@ def test_composed_configs_read_their_pieces_relative_to_the_file(tmp_path):
     assert {k: radar["trainer"][k] for k in trainer} == trainer
     assert radar["model"]["optimizer"]["init_args"]["lr"] == 1e-3
     assert (radar["data"]["init_args"]["features"], dgcnn["data"]["init_args"]["features"]) == ("thesis", "raw")
-    assert (
-        radar["model"]["model"]["init_args"]["offset_norm"]
-        is dgcnn["model"]["model"]["init_args"]["offset_norm"]
-        is True
-    )
+    assert radar["model"]["model"]["init_args"]["offset_norm"] is True  # F_e: offsets at their own scale
+    assert dgcnn["model"]["model"]["init_args"]["offset_norm"] is False  # raw features: plain Eq. 5.7
     for config in (radar, dgcnn):  # the methods differ in what they say only; the shared rest is the same
         config["data"]["init_args"].pop("features")
         config["model"]["model"]["init_args"].pop("first_graph")
+        config["model"]["model"]["init_args"].pop("offset_norm")
         config.pop("run")
     assert radar == dgcnn
     # a piece swapped on the command line replaces the one the file names
