@@ -35,8 +35,8 @@ model:
       attention_graph: complete   # global attention (the thesis's); radius / knn: local
       head_channels: [512, 256]
       dropout: 0.5
-      offset_norm: true       # the radius-graph EdgeConv's offsets at their own scale, as experiments/radar_dgcnn.yaml
-                              # (so Table 5.4's rows share it; docs/learning.md, "Offsets at their own scale")
+      offset_norm: true       # RADAR-DGCNN's EdgeConv 1 with its offsets at their own scale, as in experiments/radar_dgcnn.yaml
+                              # (+0.021 on seed 0 here; docs/learning.md, "Offsets at their own scale")
   loss: weighted_ce
   operating_point: val          # STATIC threshold chosen on the validation drives (docs/learning.md)
   optimizer: optim/adam.yaml

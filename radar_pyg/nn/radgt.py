@@ -30,7 +30,8 @@ def _pool(values: Tensor, batch: Tensor, num_windows: int, n: int | None, how: s
 
 
 def _edge_conv(layer: EdgeConvLayer, h: Tensor, batch: Tensor, num_windows: int, edge_index, pos, fused: bool):
-    """``layer`` fused (its default) or as the plain ``torch_geometric.nn.EdgeConv`` on its graph."""
+    """``layer`` fused (its default) or per edge on its graph (:meth:`EdgeConvLayer.reference`: the plain
+    ``torch_geometric.nn.EdgeConv``, with ``offset_norm`` its MLP on the scaled offsets)."""
     if fused:
         return layer(h, batch, edge_index=edge_index, pos=pos, num_windows=num_windows)
     return layer.reference(h, layer.build_graph(h.detach(), batch, edge_index, pos))
