@@ -24,8 +24,8 @@ model:
       head_channels: [512, 256]
       dropout: 0.5
       first_graph: knn          # EdgeConv 1 on the kNN graph of the positions (Wang et al.)
-      offset_norm: false        # plain Eq. 5.7: with raw features, offsets at their own scale cost 0.03-0.04
-                                # F1 on val and test (radar_dgcnn.yaml sets it; docs/learning.md, "Offsets at their own scale")
+      offset_norm: false        # plain Eq. 5.7: with raw features, offsets at their own scale were worse on val
+                                # and test (radar_dgcnn.yaml sets it; docs/learning.md, "Offsets at their own scale")
   loss: weighted_ce
   operating_point: val          # STATIC threshold chosen on the validation drives (docs/learning.md,
                                 # "512 training points"); test applies the last validation's choice

@@ -31,8 +31,8 @@ model:
       attention_graph: complete   # global attention (the thesis's); radius / knn: local
       head_channels: [512, 256]
       dropout: 0.5
-      offset_norm: false      # the FAB's EdgeConv with plain Eq. 5.7: offsets at their own scale cost RadGT 0.029 on
-                              # seed 0 (docs/learning.md, "Offsets at their own scale"); RADAR-DGCNN's EdgeConvs use them
+      offset_norm: false      # the FAB's EdgeConv with plain Eq. 5.7: offsets at their own scale made RadGT worse
+                              # (docs/learning.md, "Offsets at their own scale"); RADAR-DGCNN's EdgeConvs use them
   loss: weighted_ce
   operating_point: val          # STATIC threshold chosen on the validation drives (docs/learning.md)
   optimizer: optim/adam.yaml

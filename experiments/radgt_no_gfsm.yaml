@@ -36,7 +36,7 @@ model:
       head_channels: [512, 256]
       dropout: 0.5
       offset_norm: true       # RADAR-DGCNN's EdgeConv 1 with its offsets at their own scale, as in experiments/radar_dgcnn.yaml
-                              # (+0.021 on seed 0 here; docs/learning.md, "Offsets at their own scale")
+                              # (docs/learning.md, "Offsets at their own scale")
   loss: weighted_ce
   operating_point: val          # STATIC threshold chosen on the validation drives (docs/learning.md)
   optimizer: optim/adam.yaml

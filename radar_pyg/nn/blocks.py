@@ -294,9 +294,9 @@ class EdgeConvLayer(nn.Module):
     (buffer ``offset_scale``, saved in checkpoints; 1 where :math:`r_c = 0`). It is
     Eq. 5.7 with :math:`\theta' = \theta D`: the same function class, a different
     parameterisation (the offsets' share of the BatchNorm input and their Adam step scale
-    with :math:`1/r_c`). Why: on standardised features the offsets of a 1 m radius graph
-    are ~0.03 in the position columns against ~1 for the absolute values
-    (docs/learning.md, "Offsets at their own scale"). Before the first training batch
+    with :math:`1/r_c`). Why: on standardised features the position offsets of a 1 m radius
+    graph are far smaller than the positions themselves (measured: docs/learning.md,
+    "Offsets at their own scale"). Before the first training batch
     (e.g. an untrained layer in eval) ``offset_scale`` is all ones: plain Eq. 5.7.
     """
 
