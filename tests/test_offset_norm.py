@@ -15,7 +15,7 @@ from torch_geometric.data import Batch, Data
 from torch_geometric.utils import add_remaining_self_loops
 
 from radar_pyg.neighbors import radius_graph
-from radar_pyg.nn import DGCNN, EdgeConvLayer
+from radar_pyg.nn import DGCNN, EdgeConvLayer, RadGT
 
 F_IN = 4
 
@@ -48,6 +48,7 @@ def theta_scaled_reference(layer: EdgeConvLayer) -> nn.Module:
 @pytest.mark.parametrize("seed", [0, 1])
 def test_first_training_batch_sets_the_scale_and_the_output_is_pyg_edgeconv_with_theta_d(seed):
     x, edge_index = cloud(120, seed)
+    torch.manual_seed(seed)
     layer = EdgeConvLayer(F_IN, 8, graph="given", offset_norm=True)
     batch = torch.zeros(x.size(0), dtype=torch.long)
     assert torch.equal(layer.offset_scale, torch.ones(F_IN)) and not bool(layer.offset_scale_set)
@@ -71,8 +72,9 @@ def test_first_training_batch_sets_the_scale_and_the_output_is_pyg_edgeconv_with
     (out_ref * w).sum().backward()
     assert torch.allclose(xg.grad, x_ref.grad, atol=1e-5, rtol=1e-4)
     # d loss / d theta = d loss / d theta' * D (the reparameterisation's chain rule)
-    g_theta = ref.nn[0].weight.grad[:, F_IN:] * layer.offset_scale
-    assert torch.allclose(layer.conv.nn[0].weight.grad[:, F_IN:], g_theta, atol=1e-5, rtol=1e-4)
+    g_theta = ref.nn[0].weight.grad[:, F_IN:] * layer.offset_scale  # float32 sums over all edges:
+    atol = 1e-5 * float(g_theta.abs().max())  # the tolerance relative to the largest entry
+    assert torch.allclose(layer.conv.nn[0].weight.grad[:, F_IN:], g_theta, atol=atol, rtol=1e-4)
     assert torch.allclose(layer.conv.nn[1].running_mean, ref.nn[1].running_mean, atol=1e-6)
 
 
@@ -121,3 +123,29 @@ def test_the_per_edge_reference_equals_the_fused_layer_and_serves_a_replaced_mlp
     torch.testing.assert_close(
         layer(x, batch, edge_index=edge_index), theta_scaled_reference(layer)(x, loops), rtol=1e-5, atol=1e-6
     )
+
+
+def test_a_non_boolean_offset_norm_is_a_one_line_error():
+    for build, owner in (
+        (lambda: EdgeConvLayer(F_IN, 8, offset_norm="yes"), "EdgeConvLayer"),
+        (lambda: DGCNN(F_IN, 3, offset_norm=1), "DGCNN"),
+        (lambda: RadGT(F_IN, 3, offset_norm="true"), "RadGT"),
+    ):
+        with pytest.raises(ValueError, match=f"^{owner}: .*offset_norm=.* must be true or false$"):
+            build()
+
+
+def test_a_loaded_checkpoint_is_not_rescaled_by_the_next_training_batch():
+    x, edge_index = cloud(50, 6)
+    batch = torch.zeros(50, dtype=torch.long)
+    trained = EdgeConvLayer(F_IN, 8, graph="given", offset_norm=True)
+    trained(x, batch, edge_index=edge_index)
+    fresh = EdgeConvLayer(F_IN, 8, graph="given", offset_norm=True)
+    fresh(2.0 * x, batch, edge_index=edge_index)  # its own first batch: another scale
+    fresh.load_state_dict(trained.state_dict())  # e.g. resuming from a checkpoint
+    fresh(3.0 * x, batch, edge_index=edge_index)
+    assert torch.equal(fresh.offset_scale, trained.offset_scale)
+    untrained = EdgeConvLayer(F_IN, 8, graph="given", offset_norm=True)
+    fresh.load_state_dict(untrained.state_dict())  # a state saved before any training batch
+    fresh(x, batch, edge_index=edge_index)
+    assert torch.allclose(fresh.offset_scale, trained.offset_scale)  # set from this batch

@@ -244,6 +244,11 @@ def _fused_edge_conv(
     return torch.relu((a + chosen - mean) * scale + beta)
 
 
+def _recheck_offset_scale(module: "EdgeConvLayer", _incompatible_keys) -> None:
+    """Load-state-dict post hook (module level: picklable): read ``offset_scale_set`` again."""
+    module._scale_checked = False
+
+
 class EdgeConvLayer(nn.Module):
     r"""EdgeConv with the edge function of thesis Eq. 5.7 and max aggregation.
 
@@ -285,19 +290,15 @@ class EdgeConvLayer(nn.Module):
     torch-cluster needed.
 
     **Offset normalisation** (``offset_norm=True``): the edge function reads
-    :math:`\theta\cdot D(\mathbf{p}_j-\mathbf{p}_i)` with
-    :math:`D = \mathrm{diag}(1/r_1, \dots, 1/r_F)`, where
-    :math:`r_c = \sqrt{\tfrac1{|E'|}\sum_{(i,j)\in E'} (p_{jc}-p_{ic})^2}` is the RMS
-    offset of column c over the edges :math:`E'` (self loops excluded) of the **first
-    training batch** (a data-dependent initialisation, as Salimans & Kingma's for weight
-    normalisation; averaged over the processes of a distributed run), then fixed
-    (buffer ``offset_scale``, saved in checkpoints; 1 where :math:`r_c = 0`). It is
-    Eq. 5.7 with :math:`\theta' = \theta D`: the same function class, a different
-    parameterisation (the offsets' share of the BatchNorm input and their Adam step scale
-    with :math:`1/r_c`). Why: on standardised features the position offsets of a 1 m radius
-    graph are far smaller than the positions themselves (measured: docs/learning.md,
-    "Offsets at their own scale"). Before the first training batch
-    (e.g. an untrained layer in eval) ``offset_scale`` is all ones: plain Eq. 5.7.
+    :math:`\theta\cdot D(\mathbf{p}_j-\mathbf{p}_i)`, :math:`D = \mathrm{diag}(1/r_c)`,
+    :math:`r_c = \sqrt{\tfrac1{|E'|}\sum_{(i,j)\in E'} (p_{jc}-p_{ic})^2}` the RMS offset of
+    column c over the edges :math:`E'` (no self loops) of the **first training batch** (a
+    data-dependent initialisation; summed over the processes of a distributed run), then
+    fixed (buffer ``offset_scale``, in checkpoints; 1 where :math:`r_c = 0`; all ones before
+    it: plain Eq. 5.7). It is Eq. 5.7 with :math:`\theta' = \theta D`: the same function
+    class, reparameterised (the offsets' share of the BatchNorm input and their Adam steps
+    scale with :math:`1/r_c`). Why: on standardised features a 1 m radius graph's position
+    offsets are far smaller than the positions (docs/learning.md, "Offsets at their own scale").
     """
 
     def __init__(self, in_channels: int, out_channels: int, graph: str = "knn", k: int = 20, offset_norm: bool = False):
@@ -306,12 +307,16 @@ class EdgeConvLayer(nn.Module):
             raise ValueError(f"EdgeConvLayer: graph={graph!r} must be 'given', 'knn' or 'knn_pos'")
         if graph != "given" and int(k) < 1:
             raise ValueError(f"EdgeConvLayer: k={k} must be >= 1")
+        if not isinstance(offset_norm, bool):
+            raise ValueError(f"EdgeConvLayer: offset_norm={offset_norm!r} must be true or false")
         self.in_channels, self.out_channels = int(in_channels), int(out_channels)
         self.graph, self.k, self.offset_norm = graph, int(k), bool(offset_norm)
         self.conv = EdgeConv(shared_mlp([2 * self.in_channels, self.out_channels]), aggr="max")
+        self._scale_checked = False  # offset_scale_set read once (a device sync), again after a load
         if self.offset_norm:
             self.register_buffer("offset_scale", torch.ones(self.in_channels))
             self.register_buffer("offset_scale_set", torch.zeros((), dtype=torch.bool))
+            self.register_load_state_dict_post_hook(_recheck_offset_scale)
 
     @torch.no_grad()
     def _set_offset_scale(self, x: Tensor, nbr: _Neighbourhood) -> None:
@@ -368,8 +373,10 @@ class EdgeConvLayer(nn.Module):
         nbr = self._neighbourhood(x, batch, edge_index, pos, num_windows)
         scale = None
         if self.offset_norm:
-            if self.training and not bool(self.offset_scale_set):
-                self._set_offset_scale(x.detach(), nbr)
+            if self.training and not self._scale_checked:
+                if not bool(self.offset_scale_set):
+                    self._set_offset_scale(x.detach(), nbr)
+                self._scale_checked = True
             scale = self.offset_scale
         if (
             isinstance(mlp, nn.Sequential)

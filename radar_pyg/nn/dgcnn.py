@@ -161,6 +161,8 @@ class DGCNN(nn.Module):
             raise ValueError("DGCNN: conv_channels must list at least one EdgeConv width")
         if not 0.0 <= float(dropout) < 1.0:
             raise ValueError(f"DGCNN: dropout={dropout} must be in [0, 1)")
+        if not isinstance(offset_norm, bool):
+            raise ValueError(f"DGCNN: offset_norm={offset_norm!r} must be true or false")
         self.in_channels, self.num_classes = int(in_channels), int(num_classes)
         self.k, self.first_graph, self.offset_norm = int(k), first_graph, bool(offset_norm)
         self.conv_channels = tuple(int(c) for c in conv_channels)

@@ -182,8 +182,8 @@ class RadGT(nn.Module):
         super().__init__()
         if int(in_channels) < 1 or int(num_classes) < 2:
             raise ValueError(f"RadGT: in_channels={in_channels} must be >= 1 and num_classes={num_classes} >= 2")
-        if not isinstance(gfsm, bool) or not isinstance(tsm, bool):
-            raise ValueError(f"RadGT: gfsm={gfsm!r} and tsm={tsm!r} must be true or false")
+        if not isinstance(gfsm, bool) or not isinstance(tsm, bool) or not isinstance(offset_norm, bool):
+            raise ValueError(f"RadGT: gfsm={gfsm!r}, tsm={tsm!r} and offset_norm={offset_norm!r} must be true or false")
         if partition not in PARTITIONS:
             raise ValueError(f"RadGT: partition={partition!r} must be one of {PARTITIONS}")
         if attention_graph not in ATTENTION_GRAPHS:
