@@ -19,7 +19,7 @@ from torch_geometric.nn import MessagePassing, PointNetConv
 from torch_geometric.utils import add_self_loops, remove_self_loops
 
 from radar_pyg.neighbors import radius_graph
-from radar_pyg.nn.blocks import _Neighbourhood
+from radar_pyg.nn._neighbourhood import _Neighbourhood
 
 __all__ = ["RadarPointGNN", "PointGNNLayer", "plain_mlp"]
 
