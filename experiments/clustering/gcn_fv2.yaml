@@ -29,3 +29,5 @@ data:
     feature: fv2
     graph: detections          # a graph per cluster: the better reading on the validation drives (docs/clustering.md)
     batch_size: 4               # windows per step (~30 clusters each), as the point-wise models
+    num_workers: 2              # loader processes, stated: the CLI's default data class (RadarDataModule) has 2,
+                                # which jsonargparse carries over to this class today and from v5 will not
