@@ -29,7 +29,8 @@ def kept_calls(model, loader, static: int, t) -> tuple[torch.Tensor, torch.Tenso
         for batch in loader:
             if getattr(batch, "vr_compensated", None) is None:
                 raise SystemExit(
-                    "calls_by_speed: the test windows carry no vr_compensated (a RadarScenes-format field)"
+                    "calls_by_speed: the test windows carry no vr_compensated (a RadarScenes-format field); "
+                    "give a config whose data is RadarScenes-format, e.g. experiments/radar_dgcnn.yaml"
                 )
             keep = batch.score_mask
             pred = static_decision(model(batch).softmax(1), static, t)
