@@ -39,5 +39,5 @@ def test_windows_without_doppler_are_a_one_line_error():
     from torch_geometric.data import Data
 
     batch = Data(y=torch.zeros(3, dtype=torch.long), score_mask=torch.ones(3, dtype=torch.bool))
-    with pytest.raises(SystemExit, match="carry no vr_compensated"):
+    with pytest.raises(SystemExit, match="carry no vr_compensated .*; give a config whose data is RadarScenes-format"):
         calls_by_speed.kept_calls(lambda b: torch.zeros(3, 6), [batch], 5, None)
