@@ -156,6 +156,28 @@ def test_predict_writes_every_detection_at_its_window_position(fitted, tiny):
         assert (x, y) == pytest.approx(want, abs=6e-4), r  # the CSV holds 3 decimals
 
 
+def test_fit_and_predict_with_eval_draws_score_every_detection_once(tiny):
+    """eval_draws 3: the whole run (test reports, predictions.csv, predict) counts each detection once."""
+    draws = ("--data.init_args.eval_draws", "3", "--trainer.max_epochs", "1")
+    run = fit(tiny, "tiny_draws", *draws)
+    n = expected_detections(tiny)
+    assert run.results["num_detections"] == n == run.results["detections_in_test_windows"]
+    rows = read_csv(Path(run.run_dir) / "predictions.csv")
+    assert len({(r["sequence"], r["window"], r["det_index"]) for r in rows}) == len(rows) == n
+    predicted = main(
+        "predict", ["--config", tiny["config"], "--run.name", "tiny_draws", *draws[:2], "--ckpt_path", "last"]
+    )
+    again = read_csv(Path(predicted.run_dir) / "predictions.csv")
+    expected = expected_positions(tiny)
+    assert [(r["sequence"], r["det_index"], r["pred"]) for r in again] == [
+        (r["sequence"], r["det_index"], r["pred"]) for r in rows
+    ]
+    for r in again:  # every detection at its own position, whichever draw kept it
+        assert (float(r["x"]), float(r["y"])) == pytest.approx(
+            expected[(r["sequence"], r["window"], r["det_index"])], abs=6e-4
+        )
+
+
 # ----------------------------------------------------------------------------- reliability
 class InterruptAt(Callback):
     """Raise KeyboardInterrupt (Ctrl+C) before batch ``batch`` of epoch ``epoch``."""

@@ -22,12 +22,14 @@ import pytest
 import torch
 import yaml
 from lightning import Trainer
+from torch_geometric.data import Batch
 from torch_geometric.loader import DataLoader
 
 from radar_pyg.classes import IGNORE, get_mapping
 from radar_pyg.data.builtin import builtin_root
 from radar_pyg.data.processing import window_data
 from radar_pyg.io.radarscenes import iter_scan_windows, iter_windows
+from radar_pyg.lit.metrics import every_detection_once
 from radar_pyg.run import RadarCLI, main
 from radar_pyg.run.writers import PredictionsWriter
 from radar_pyg.stream import LatencyReport, StreamPredictor, replay
@@ -179,6 +181,32 @@ def test_stream_labels_equal_the_batch_predict_path(tiny, tmp_path):
         b = batch[(int(r["window"]), r["uuid"])]
         assert r["pred_id"] == b["pred_id"]
         assert abs(float(r["x"]) - float(b["x"])) < 2e-3 and abs(float(r["y"]) - float(b["y"])) < 2e-3
+
+
+def test_stream_with_eval_draws_labels_with_the_mean_of_the_draws(tiny):
+    """eval_draws 3: each window's labels are the mean distribution over its three selections."""
+    cli = RadarCLI(args=["--config", tiny["config"], "--data.init_args.eval_draws", "3"], run=False)
+    checkpoint = torch.load(tiny["ckpt"], map_location="cpu", weights_only=False)
+    cli.model.load_state_dict(checkpoint["state_dict"])
+    cli.model.on_load_checkpoint(checkpoint)
+    dm, module = cli.datamodule, cli.model.eval()
+    dm.setup("predict")
+    result = StreamPredictor(module, dm).predict_drive(lambda: dm.dataset.drive_windows(SEQUENCE), SEQUENCE, 6)
+    pre, tfs = dm.pre_transform(), dm.eval_transforms
+    expected, differ = {}, 0
+    with torch.no_grad():
+        for w in list(dm.dataset.drive_windows(SEQUENCE))[:6]:
+            data = window_data(w, pre)
+            draws = [Batch.from_data_list([tf(data.clone())], follow_batch=["dropped_pos"]) for tf in tfs]
+            probs = [every_detection_once(b, module(b)).probs for b in draws]
+            differ += not torch.allclose(probs[0], probs[1])
+            mean = torch.stack(probs).mean(0)
+            for u, p in zip(w.fields["uuid"], mean):
+                expected.setdefault(str(u), p)  # a detection is labelled by the first window holding it
+    assert differ > 0  # the draws select differently: the mean is not one draw's
+    assert result.num_labelled > 0
+    for u, p in zip(result.rows["uuid"], result.rows["probs"]):
+        assert np.allclose(p, expected[str(u)].numpy(), atol=1e-5), u
 
 
 def test_nuscenes_scene_labelled_once_by_its_first_key_frame_window(tmp_path, monkeypatch):

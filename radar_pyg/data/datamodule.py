@@ -9,34 +9,22 @@ reader's options: ``nuscenes``); ``root=None`` is the built-in simulated dataset
 ``radarscenes_benchmark``, 3072 points; nuScenes ``nuscenes_thesis``, Table A.2's 4
 classes, 625 points); a mapping of the other format is a one-line error.
 
-Splits are by sequence (a nuScenes scene), never by window (neighbouring windows of one
-drive are near copies; a window-level split leaks):
-
-* **test** = the official ``"validation"`` sequences of ``data/sequences.json`` (RadarScenes
-  has no test category; the file's ``category`` is read, never hard-coded); for nuScenes the
-  scenes of the devkit's official ``val`` list (``mini_val`` for v1.0-mini);
-* **train / val** = the official ``"train"`` sequences (nuScenes: ``train`` / ``mini_train``
-  scenes), split by :func:`split_sequences`:
-  with ``val_sequences`` (or, by default, the built-in dataset's own validation drives,
-  :attr:`radar_pyg.data.builtin.SimSpec.val_names`, when ``root`` is None and ``fold``
-  is not given), val is exactly those; otherwise, without ``fold``, val is a deterministic
-  seeded subset of ``round(val_fraction * n)`` train sequences (at least 1 when
-  ``val_fraction > 0``, at most ``n - 1``); with ``fold=i`` of ``num_folds=k``, the train
-  sequences are permuted by ``seed`` and cut into k near-equal folds (k-fold
-  cross-validation by sequence); fold i is val, the rest train;
-* **cross-validation by sequence** (thesis Sec. 5.7.4.1): with ``test_fold=i`` of
-  ``num_folds=k`` all sequences of both official categories are cut into k seeded folds;
-  fold i is the **test** split, val a ``val_fraction`` share (or ``val_sequences``) of the
-  other folds, the rest train (:func:`split_sequences`); the built-in validation drives
-  are then not the default val.
-* **predict** = the test sequences.
+Splits are by sequence (a nuScenes scene), never by window (:mod:`radar_pyg.data.splits`,
+which states the rules): **test** = the official ``"validation"`` sequences of
+``data/sequences.json`` (nuScenes: the scenes of the devkit's ``val`` / ``mini_val`` list);
+**train / val** = the official ``"train"`` ones, val being ``val_sequences``, by default the
+built-in dataset's own validation drives (:attr:`radar_pyg.data.builtin.SimSpec.val_names`,
+when ``root`` is None and no fold is given), else a seeded ``val_fraction`` share or fold
+``fold`` of ``num_folds``; ``test_fold`` cross-validates by sequence over both categories
+(thesis Sec. 5.7.4.1); **predict** = the test sequences.
 
 Per window (:mod:`radar_pyg.data.pipeline`): the graph features the feature list needs
 (``deg``, ``spread``, ``gft_*``) cached once on the full window, so they are exact on the
 original cloud; at each access ``FixedPoints`` (train: ``train_num_points``,
 ``train_selection``, random each time; val / test / predict: ``num_points``,
-``eval_selection``, seeded per window) ``-> RadiusGraph -> AssembleFeatures``, then
-``RadarAugmentation`` on training windows if ``augment``.
+``eval_selection``, seeded per window; ``eval_draws`` of them, :mod:`radar_pyg.data.draws`)
+``-> RadiusGraph -> AssembleFeatures``, then ``RadarAugmentation`` on training windows if
+``augment``.
 
 With ``standardize`` the columns of ``x`` are standardised by the mean / std of the
 *train split* (every cached detection once, from the cache's ``meta.json``). Class weights
@@ -44,12 +32,9 @@ With ``standardize`` the columns of ``x`` are standardised by the mean / std of 
 ``class_weights`` (float Tensor [C]) after :meth:`setup`. ``num_classes``,
 ``class_names`` and ``num_features`` are known at construction (for LightningCLI links).
 
-``prepare_data`` does the one-time processing (the processed-window cache);
-``setup`` re-opens the cache (cheap) and builds the splits.
-
-Distributed runs (world size > 1, e.g. Lightning DDP): val / test / predict loaders use
-:class:`EvalDistributedSampler` (:mod:`radar_pyg.data.loaders`), so torchmetrics' sync counts
-each detection once; train gets Lightning's shuffling ``DistributedSampler``.
+``prepare_data`` does the one-time processing (the processed-window cache); ``setup``
+re-opens the cache (cheap) and builds the splits. Distributed runs: :mod:`radar_pyg.data.loaders`
+(every evaluation window on one process, so torchmetrics' sync counts each detection once).
 """
 
 from __future__ import annotations
@@ -64,6 +49,7 @@ from radar_pyg.data.builtin import BUILTIN
 from radar_pyg.data.cache import feature_mean_std
 from radar_pyg.data.class_weights import WEIGHTINGS, weights_by_name
 from radar_pyg.data.dataset import RadarScenesWindows
+from radar_pyg.data.draws import EvalDraws, draw_seed
 from radar_pyg.data.loaders import EvalDistributedSampler, LoaderWorkerInit, window_loader
 from radar_pyg.data.loaders import distributed_rank_world as _distributed_rank_world
 from radar_pyg.data.nuscenes_dataset import NUSCENES_DEFAULTS, NuScenesOptions, reader_kwargs
@@ -163,6 +149,8 @@ class RadarDataModule(LightningDataModule):
             or ``"none"`` (all ones).
         train_selection, eval_selection: FixedPoints mode (``"label"``, ``"proxy"``,
             ``"random"``) for train and for val/test/predict (keep eval label-free).
+        eval_draws: K seeded selections of each val / test / predict window, their class
+            probabilities averaged per detection (:mod:`radar_pyg.data.draws`); 1: one.
         cache_dir: processed cache base folder (default: see :mod:`radar_pyg.data.dataset`).
         process_workers: processes for the one-time processing (None: ``min(4, cpus)``).
     """
@@ -201,6 +189,7 @@ class RadarDataModule(LightningDataModule):
         class_weighting: str = "eq5.1",
         train_selection: str = "label",
         eval_selection: str = "proxy",
+        eval_draws: int = 1,
         cache_dir: str | None = None,
         process_workers: int | None = None,
     ) -> None:
@@ -261,6 +250,7 @@ class RadarDataModule(LightningDataModule):
             raise ValueError("RadarDataModule: give either val_sequences or fold, not both")
         self.val_sequences = None if val_sequences is None else [str(v) for v in val_sequences]
         self.augment, self.train_selection, self.eval_selection = augment, train_selection, eval_selection
+        self.eval_draws = check_int(eval_draws, "eval_draws", minimum=1, owner="RadarDataModule")
         self.cache_dir, self.process_workers = cache_dir, process_workers
         self.class_weighting = check_choice(class_weighting, "class_weighting", WEIGHTINGS, owner="RadarDataModule")
         self.splits: dict[str, list[str]] | None = None
@@ -296,8 +286,9 @@ class RadarDataModule(LightningDataModule):
         """The cached per-window transform (:func:`radar_pyg.data.pipeline.cached_transform`)."""
         return cached_transform(self._assembler.features, self.radius, self.sigma, self.gft_method)
 
-    def _access_transform(self, train: bool):
-        """:func:`radar_pyg.data.pipeline.access_transform` of the training or the eval windows."""
+    def _access_transform(self, train: bool, draw: int = 0):
+        """:func:`radar_pyg.data.pipeline.access_transform` of the training or the eval windows
+        (eval: of draw ``draw``, :func:`radar_pyg.data.draws.draw_seed`)."""
         return access_transform(
             self.train_num_points if train else self.num_points,
             self.train_selection if train else self.eval_selection,
@@ -308,7 +299,7 @@ class RadarDataModule(LightningDataModule):
             self.velocity,
             self.feature_mean,
             self.feature_std,
-            seed=None if train else self.seed,
+            seed=None if train else draw_seed(self.seed, draw),
             augment=train and self.augment,
         )
 
@@ -319,6 +310,11 @@ class RadarDataModule(LightningDataModule):
     @property
     def eval_transform(self):
         return self._access_transform(train=False)
+
+    @property
+    def eval_transforms(self) -> list:
+        """The transforms of the ``eval_draws`` draws of an evaluation window (draw 0 first)."""
+        return [self._access_transform(train=False, draw=d) for d in range(self.eval_draws)]
 
     # ------------------------------------------------------------------ Lightning hooks
     def _open(self) -> RadarScenesWindows:
@@ -369,12 +365,12 @@ class RadarDataModule(LightningDataModule):
                     self.position_scale if name in ("pos_x", "pos_y", "pos_z") else sd
                     for name, sd in zip(names, self.feature_std)
                 ]
-        train_tf, eval_tf = self.train_transform, self.eval_transform
-        self.subsets = {
-            "train": ds.subset(train, transform=train_tf),  # held in memory below, when asked
-            "val": ds.subset(self.splits["val"], transform=eval_tf),
-            "test": ds.subset(self.splits["test"], transform=eval_tf),
-        }
+        self.subsets = {"train": ds.subset(train, transform=self.train_transform)}  # held in memory below, when asked
+        for split in ("val", "test"):
+            if self.eval_draws == 1:
+                self.subsets[split] = ds.subset(self.splits[split], transform=self.eval_transform)
+            else:
+                self.subsets[split] = EvalDraws(ds.subset(self.splits[split]), self.eval_transforms)
         if self.in_memory:
             self.subsets["train"].keep_in_memory()
         if self.train_sampling == "repeat_factor":

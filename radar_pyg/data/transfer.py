@@ -29,10 +29,12 @@ def move_batch(batch: Any, device: torch.device | str) -> Any:
 
     A homogeneous PyG ``Data`` / ``Batch``: ``batch.to(device, *tensor_keys)`` (the same
     object, as ``Data.to``; non-tensor attributes untouched, ``non_blocking`` where Lightning
-    uses it). Anything else (a dict, a tuple, a ``HeteroData``): Lightning's
-    ``move_data_to_device``.
+    uses it). A list of them (the draws of :mod:`radar_pyg.data.draws`): a list of each moved
+    so. Anything else (a dict, a tuple, a ``HeteroData``): Lightning's ``move_data_to_device``.
     """
     device = torch.device(device)
+    if isinstance(batch, list) and batch and all(isinstance(b, Data) for b in batch):
+        return [move_batch(b, device) for b in batch]
     if not isinstance(batch, Data):
         return move_data_to_device(batch, device)
     keys = [key for key in batch.keys() if isinstance(batch[key], Tensor)]

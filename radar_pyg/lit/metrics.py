@@ -10,12 +10,15 @@ into one prediction per **original** detection:
   ``pos``) of the same window (:func:`radar_pyg.neighbors.knn`, ``k=1``, batch-aware).
 
 The result is checked: no detection twice, and as many as ``sum(num_detections)``.
+:func:`average_draws` averages the class distributions of several selections of the same
+windows (``eval_draws``, :mod:`radar_pyg.data.draws`).
 :func:`point_metrics` builds the torchmetrics used on validation and test for every model.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import torch
 from torch import Tensor
@@ -127,6 +130,31 @@ def every_detection_once(batch, logits: Tensor) -> DetectionPredictions:
     return out
 
 
+def average_draws(draws: Sequence[DetectionPredictions]) -> DetectionPredictions:
+    r"""One prediction per detection from the :class:`DetectionPredictions` of K draws of the
+    same windows (:mod:`radar_pyg.data.draws`): :math:`\bar p_i = \frac1K \sum_d p_i^{(d)}`,
+    ``pred`` its argmax. Raises ``ValueError`` unless every draw scores the same detections
+    (window, det_index and target row by row)."""
+    if not draws:
+        raise ValueError("scoring: no draw to average")
+    first = draws[0]
+    for d, other in enumerate(draws[1:], start=1):
+        same = (
+            len(other) == len(first)
+            and torch.equal(other.window, first.window)
+            and torch.equal(other.det_index, first.det_index)
+            and ((other.target is None and first.target is None) or torch.equal(other.target, first.target))
+        )
+        if not same:
+            raise ValueError(
+                f"scoring: draw {d} scores other detections than draw 0; draws must select from the same windows"
+            )
+    if len(draws) == 1:
+        return first
+    probs = torch.stack([p.probs for p in draws]).mean(dim=0)
+    return DetectionPredictions(first.window, first.det_index, probs, probs.argmax(dim=-1), first.target)
+
+
 def _window_start(point_batch: Tensor) -> Tensor:
     """Index of each point's window's first point (points of a window are contiguous)."""
     if point_batch.numel() == 0:
@@ -201,4 +229,4 @@ def point_metrics(num_classes: int) -> MetricCollection:
     )
 
 
-__all__ = ["DetectionPredictions", "METRIC_NAMES", "every_detection_once", "point_metrics"]
+__all__ = ["DetectionPredictions", "METRIC_NAMES", "average_draws", "every_detection_once", "point_metrics"]

@@ -2,7 +2,10 @@
 
 Training: the model's logits on the points of a batch, the loss of :mod:`radar_pyg.lit.losses`.
 Validation and test: scores on every original detection exactly once
-(:func:`radar_pyg.lit.metrics.every_detection_once`), torchmetrics of thesis Sec. 5.5.
+(:func:`radar_pyg.lit.metrics.every_detection_once`), torchmetrics of thesis Sec. 5.5. An
+evaluation batch may be a list of K batches, K selections of the same windows (the data
+module's ``eval_draws``): each detection is then scored once, with the mean of its K class
+distributions (:meth:`PointClassifier.score`).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from torch import Tensor, nn
 from torchmetrics import SumMetric
 
 from radar_pyg.lit.losses import LOSSES, PointLoss
-from radar_pyg.lit.metrics import DetectionPredictions, every_detection_once, point_metrics
+from radar_pyg.lit.metrics import DetectionPredictions, average_draws, every_detection_once, point_metrics
 from radar_pyg.lit.operating_point import choose_static_threshold, static_decision
 from radar_pyg.lit.schedules import fill_schedule_length
 
@@ -193,16 +196,29 @@ class PointClassifier(LightningModule):
         self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=self._num_windows(batch))
         return loss
 
+    @staticmethod
+    def _draws(batch) -> list:
+        """An evaluation batch as its list of draws (one batch: a list of one)."""
+        return list(batch) if isinstance(batch, (list, tuple)) else [batch]
+
+    def score(self, batch) -> DetectionPredictions:
+        """Every original detection of an evaluation ``batch`` once
+        (:func:`~radar_pyg.lit.metrics.every_detection_once`); for a list of draws, the mean
+        of their class distributions (:func:`~radar_pyg.lit.metrics.average_draws`). ``pred``
+        is the argmax; the steps apply the operating point."""
+        return average_draws([every_detection_once(b, self(b)) for b in self._draws(batch)])
+
     def _eval_step(self, batch, stage: str) -> DetectionPredictions:
-        logits = self(batch)
+        draws = self._draws(batch)
+        logits = [self(b) for b in draws]
         self.log(
             f"{stage}/loss",
-            self._loss(logits, batch),
+            torch.stack([self._loss(out, b) for out, b in zip(logits, draws)]).mean(),
             on_epoch=True,
             sync_dist=True,
-            batch_size=self._num_windows(batch),
-        )  # mean over all processes under DDP
-        scored = every_detection_once(batch, logits)
+            batch_size=self._num_windows(draws[0]),
+        )  # mean over all processes under DDP (and over the draws)
+        scored = average_draws([every_detection_once(b, out) for out, b in zip(logits, draws)])
         if scored.target is None:
             raise ValueError(f"PointClassifier: {stage} batch has no labels y to score")
         if stage == "val" and self.hparams.operating_point == "val":  # scored at the epoch's end
@@ -220,15 +236,15 @@ class PointClassifier(LightningModule):
 
     def test_step(self, batch, batch_idx: int) -> None:
         scored = self._eval_step(batch, "test")
-        self._test_rows.append(self._rows(batch, scored))
+        self._test_rows.append(self._rows(self._draws(batch)[0], scored))
 
     def predict_step(self, batch, batch_idx: int, dataloader_idx: int = 0) -> dict[str, Any]:
         """Per original detection (every one once): ``sequence``, ``window``, ``det_index``,
         ``uuid`` (lists / tensors of length M), ``y_pred``, ``probs [M, C]``, ``y_true`` if
-        labelled."""
-        scored = every_detection_once(batch, self(batch))
+        labelled; for a list of draws, their mean distribution (:meth:`score`)."""
+        scored = self.score(batch)
         scored.pred = static_decision(scored.probs, self._static_class(), self.static_threshold)
-        rows = self._rows(batch, scored)
+        rows = self._rows(self._draws(batch)[0], scored)
         rows["probs"] = scored.probs.cpu()
         return rows
 

@@ -34,7 +34,11 @@ def window_detection_positions(window) -> np.ndarray:
 
 
 def batch_windows(batch) -> list:
-    """The windows of a PyG ``Batch`` (``get_example`` undoes the index offsets), or ``[batch]``."""
+    """The windows of a PyG ``Batch`` (``get_example`` undoes the index offsets), or ``[batch]``.
+    A list of draws (``eval_draws``, :mod:`radar_pyg.data.draws`): the windows of the first;
+    every draw holds the position of every detection, kept or dropped."""
+    if isinstance(batch, list) and batch:
+        batch = batch[0]
     if hasattr(batch, "num_graphs") and hasattr(batch, "get_example"):
         return [batch.get_example(i) for i in range(batch.num_graphs)]
     return [batch]

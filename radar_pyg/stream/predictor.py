@@ -8,12 +8,14 @@ the data module computes for a test window:
 2. :func:`radar_pyg.data.processing.window_data` with the data module's ``pre_transform``:
    the graph features (radius graph, exact degree, GFT) on the **full** window, as cached
    for training;
-3. the data module's ``eval_transform``: FixedPoints to ``num_points`` (seeded per
+3. the data module's ``eval_transforms``: FixedPoints to ``num_points`` (seeded per
    sequence and window, label-free by default), the radius graph of the kept points, the
-   features standardised by the train split's statistics;
-4. :meth:`PointClassifier.predict_step` on a batch of this one window: one prediction per
-   original detection (a dropped one takes its nearest kept point's), the checkpoint's
-   operating point applied.
+   features standardised by the train split's statistics; one such selection per
+   ``eval_draws`` (:mod:`radar_pyg.data.draws`);
+4. :meth:`PointClassifier.predict_step` on a batch of this one window (a list of one batch
+   per draw): one prediction per original detection (a dropped one takes its nearest kept
+   point's; over several draws the mean distribution), the checkpoint's operating point
+   applied.
 
 Only the detections that no earlier window held are labelled by a window (by ``uuid``):
 in RadarScenes' sliding windows those of its newest scan, so every detection of the drive
@@ -76,7 +78,7 @@ class StreamPredictor:
 
     Args:
         module: the trained module (weights and operating point loaded).
-        datamodule: the data module of its config, set up (so ``eval_transform`` carries the
+        datamodule: the data module of its config, set up (so ``eval_transforms`` carry the
             train split's feature statistics).
         device: where the model runs (``None``: the module's device).
     """
@@ -87,13 +89,13 @@ class StreamPredictor:
         self.device = torch.device(device) if device is not None else next(module.parameters()).device
         self.module = module.to(self.device).eval()
         self.pre_transform = datamodule.pre_transform()
-        self.eval_transform = datamodule.eval_transform
+        self.eval_transforms = datamodule.eval_transforms
         self.class_names = list(datamodule.class_names)
 
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(model={type(self.module.model).__name__}, device={self.device}, "
-            f"pre_transform={self.pre_transform!r}, eval_transform={self.eval_transform!r})"
+            f"pre_transform={self.pre_transform!r}, eval_transforms={self.eval_transforms!r})"
         )
 
     def _sync(self) -> None:
@@ -135,8 +137,12 @@ class StreamPredictor:
                 if data is None:
                     continue
                 t2 = time.perf_counter()
-                data = self.eval_transform(data)
-                batch = Batch.from_data_list([data], follow_batch=["dropped_pos"]).to(self.device)
+                last = len(self.eval_transforms) - 1
+                batch = [
+                    Batch.from_data_list([tf(data if d == last else data.clone())], follow_batch=["dropped_pos"])
+                    for d, tf in enumerate(self.eval_transforms)
+                ]
+                batch = [b.to(self.device) for b in batch] if len(batch) > 1 else batch[0].to(self.device)
                 self._sync()
                 t3 = time.perf_counter()
                 out = self.module.predict_step(batch, len(latency))
