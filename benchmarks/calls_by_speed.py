@@ -5,7 +5,8 @@ kept point's class and have no Doppler in the batch), the predicted class at the
 checkpoint's STATIC threshold (:func:`radar_pyg.lit.operating_point.static_decision`, the
 ``static_threshold`` the fit's last validation stored; argmax where none), binned by
 ``|vr_compensated|`` (m/s, ego-motion compensated radial velocity). Each row: true class,
-speed bin, count, and the share called each class (docs/learning.md).
+speed bin, count, and the share called each class (docs/learning.md). One selection of each
+window (``eval_draws`` 1 whatever the config says: "kept" is a property of one selection).
 
     python benchmarks/calls_by_speed.py --config experiments/radar_dgcnn.yaml --ckpt_path RUN/checkpoints/last.ckpt
 """
@@ -61,7 +62,7 @@ def main(argv=None) -> None:
     ap.add_argument("--config", required=True)
     ap.add_argument("--ckpt_path", required=True)
     args = ap.parse_args(argv)
-    cli = RadarCLI(args=["--config", args.config], run=False)
+    cli = RadarCLI(args=["--config", args.config, "--data.init_args.eval_draws", "1"], run=False)
     model, dm = cli.model, cli.datamodule
     ckpt = torch.load(args.ckpt_path, map_location="cpu", weights_only=False)
     model.load_state_dict(ckpt["state_dict"])

@@ -16,7 +16,6 @@ import argparse
 
 import torch
 
-from radar_pyg.lit.metrics import every_detection_once
 from radar_pyg.lit.operating_point import choose_static_threshold, macro_f1, static_decision
 from radar_pyg.run.cli import RadarCLI
 
@@ -24,10 +23,12 @@ GRID = [x / 4 for x in range(-16, 17)]
 
 
 def split_probs(model, loader) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-detection probabilities and targets of a split (the mean over the config's
+    ``eval_draws``, :meth:`radar_pyg.lit.PointClassifier.score`)."""
     probs, target = [], []
     with torch.no_grad():
         for batch in loader:
-            scored = every_detection_once(batch, model(batch))
+            scored = model.score(batch)
             probs.append(scored.probs)
             target.append(scored.target)
     return torch.cat(probs), torch.cat(target)

@@ -61,7 +61,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     warnings.filterwarnings("ignore", message="LightningCLI's args parameter is intended")
     out = []
     for n in [int(v) for v in known.points.split(",")]:
-        cli = RadarCLI(args=[*overrides, "--data.init_args.num_points", str(n), "--trainer.logger", "false"], run=False)
+        args = [*overrides, "--data.init_args.num_points", str(n), "--data.init_args.eval_draws", "1"]
+        cli = RadarCLI(args=[*args, "--trainer.logger", "false"], run=False)  # one selection
         dm = cli.datamodule
         dm.prepare_data()
         dm.setup("test" if known.split == "test" else "fit")

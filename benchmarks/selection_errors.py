@@ -15,6 +15,8 @@ the selection dropped (a selection problem) or from points the model saw (a mode
 
 ``RUN`` is the run folder (it holds ``predictions.csv``); give the config and overrides the
 run was trained with (e.g. ``--data experiments/data/nuscenes.yaml``). Prints one JSON object.
+With ``eval_draws`` > 1 the cells are those of the first selection (draw 0), while the
+predictions are the mean over every draw: a detection dropped there was kept in other draws.
 """
 
 from __future__ import annotations
@@ -89,7 +91,7 @@ def main() -> None:
         raise SystemExit(
             f"{predictions}: no such file; give the run folder of a finished fit (it writes predictions.csv)"
         )
-    cli = RadarCLI(args=["--config", args.config, *rest], run=False)
+    cli = RadarCLI(args=["--config", args.config, *rest, "--data.init_args.eval_draws", "1"], run=False)
     dm = cli.datamodule
     dm.prepare_data()
     dm.setup("test")

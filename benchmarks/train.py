@@ -109,7 +109,8 @@ def main(argv: list[str] | None = None) -> dict:
     with torch.no_grad():
         for i, batch in enumerate(_batches(dm.test_dataloader(), steps + 1)):
             start = time.perf_counter()
-            module(batch)
+            for draw in batch if isinstance(batch, list) else [batch]:  # eval_draws: one pass each
+                module(draw)
             if i:
                 eval_times.append(time.perf_counter() - start)
     eval_s = sum(eval_times) / len(eval_times) if eval_times else math.nan

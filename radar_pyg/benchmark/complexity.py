@@ -3,7 +3,8 @@
 :func:`measure` rebuilds a finished run's model and data module from its ``config.yaml``
 (:class:`radar_pyg.run.RadarCLI` without a run), loads the checkpoint its results.json names,
 takes the first batch of ``batch_windows`` (4, the thesis's batch) test windows of the data
-module's own test loader (features exactly as at test time) and times ``model(batch)`` in
+module's own test loader (features exactly as at test time; of its first selection when the
+config asks for several ``eval_draws``, which cost one such pass each) and times ``model(batch)`` in
 eval mode under ``torch.inference_mode``, on the GPU when there is one (synchronised
 around each pass), else on the CPU: ``warmup`` passes, then the median of ``repeats``
 passes, wall (``time.perf_counter``) and process CPU time (``time.process_time``; on a shared
@@ -65,7 +66,8 @@ def measure(
     datamodule.batch_size = batch_windows
     datamodule.setup("test")
     device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
-    batch = next(iter(datamodule.test_dataloader())).to(device)
+    batch = next(iter(datamodule.test_dataloader()))
+    batch = (batch[0] if isinstance(batch, list) else batch).to(device)
     model.eval().to(device)
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     wall, cpu = [], []
