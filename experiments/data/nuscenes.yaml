@@ -29,6 +29,8 @@ init_args:
   num_points: 625
   train_num_points: null    # training windows as large as the others
   train_selection: proxy    # label-free, as at validation/test
+  eval_draws: 1             # one selection of each val / test window (a method file's 4 is for sim-default:
+                            # docs/learning.md; docs/results.md's nuScenes figures are of one)
   batch_size: 4
   num_workers: 2
   in_memory: false          # read at every access (nuScenes trainval: ~3.4 x 10^4 windows)

@@ -7,6 +7,7 @@ init_args:
   num_points: 3072
   train_num_points: null    # training windows as large as the others
   train_selection: label    # the thesis's "drop static first" for training windows
+  eval_draws: 1             # one selection of each val / test window (Sec. 5.1)
   batch_size: 4
   augment: true             # N(0, 0.3) noise and unif(0.8, 1.25) scaling (Sec. 5.2)
   num_workers: 2

@@ -10,7 +10,9 @@
 #   - no augmentation (Sec. 5.2's noise, applied to the standardised features, is metres of
 #     position and half a m/s of Doppler on this data);
 #   - validation on the dataset's four validation drives (sequence_17-20, the default of the
-#     built-in data), not on a share of the train sequences.
+#     built-in data), not on a share of the train sequences;
+#   - each validation / test window seen through 4 seeded label-free selections, the class
+#     probabilities of a detection averaged over them (the thesis: one selection).
 class_path: radar_pyg.data.RadarDataModule
 init_args:
   root: null                # null: the built-in simulated data (made on first use)
@@ -19,6 +21,8 @@ init_args:
   num_points: 1024
   train_num_points: 512     # per training window (val / test: num_points); docs/learning.md, "512 training points"
   train_selection: proxy    # label-free, as at validation/test
+  eval_draws: 4             # val / test: 4 selections of 1024 per window, probabilities averaged
+                            # (docs/learning.md, "Several draws of each evaluation window")
   batch_size: 4
   num_workers: 0            # load in the training process: 250 instead of 330 ms a step on 2 cores, where
                             # worker processes compete with the two compute threads (docs/learning.md)
