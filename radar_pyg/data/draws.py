@@ -31,13 +31,20 @@ from torch.utils.data import Dataset
 
 from radar_pyg.transforms.augment import mix_seed
 
-__all__ = ["EvalDraws", "draw_seed"]
+__all__ = ["EvalDraws", "apply_draws", "draw_seed"]
 
 
 def draw_seed(seed: int, draw: int) -> int:
     """The FixedPoints seed of evaluation draw ``draw``: ``seed`` itself for draw 0 (the
     selection of one draw), a stable mix of ``(seed, draw)`` for the others."""
     return int(seed) if draw == 0 else mix_seed("eval_draw", int(seed), int(draw))
+
+
+def apply_draws(window, transforms: Sequence[Callable]) -> list:
+    """``[transforms[0](window), ..., transforms[K-1](window)]``; every draw but the last
+    transforms a copy (a transform may set attributes of its input)."""
+    last = len(transforms) - 1
+    return [tf(window if d == last else window.clone()) for d, tf in enumerate(transforms)]
 
 
 class EvalDraws(Dataset):
@@ -63,10 +70,7 @@ class EvalDraws(Dataset):
         return len(self.windows)
 
     def __getitem__(self, index: int) -> list:
-        window = self.windows[index]
-        last = len(self.transforms) - 1
-        # every draw but the last transforms a copy: a transform may set attributes of its input
-        return [tf(window if d == last else window.clone()) for d, tf in enumerate(self.transforms)]
+        return apply_draws(self.windows[index], self.transforms)
 
     @property
     def num_draws(self) -> int:

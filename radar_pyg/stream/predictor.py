@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from torch_geometric.data import Batch
 
+from radar_pyg.data.draws import apply_draws
 from radar_pyg.data.processing import window_data
 from radar_pyg.stream.latency import LatencyReport
 
@@ -137,10 +138,9 @@ class StreamPredictor:
                 if data is None:
                     continue
                 t2 = time.perf_counter()
-                last = len(self.eval_transforms) - 1
                 batch = [
-                    Batch.from_data_list([tf(data if d == last else data.clone())], follow_batch=["dropped_pos"])
-                    for d, tf in enumerate(self.eval_transforms)
+                    Batch.from_data_list([draw], follow_batch=["dropped_pos"])
+                    for draw in apply_draws(data, self.eval_transforms)
                 ]
                 batch = [b.to(self.device) for b in batch] if len(batch) > 1 else batch[0].to(self.device)
                 self._sync()
