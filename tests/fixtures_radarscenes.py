@@ -153,3 +153,16 @@ def drop_fields(arr: np.ndarray, *names: str) -> np.ndarray:
     for n in keep:
         out[n] = arr[n]
     return out
+
+
+def write_root(root: Path, categories: dict[str, str], relabelled=()) -> Path:
+    """A RadarScenes folder of the sequences of ``categories`` (name -> "train" / "validation",
+    60 scans each, ``make_sequence(seed=i)``), in whose ``relabelled`` the pedestrian is a CAR."""
+    for i, (name, category) in enumerate(categories.items()):
+        radar, odo = make_sequence(n_scans=60, seed=i)
+        if name in relabelled:
+            radar["label_id"][radar["label_id"] == L.PEDESTRIAN] = L.CAR
+        write_sequence(root, name, category, radar, odo)
+    write_sequences_json(root, categories)
+    write_sensors_json(root)
+    return root

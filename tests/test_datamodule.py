@@ -9,12 +9,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from fixtures_radarscenes import make_sequence
-from radar_pyg.classes import RadarScenesLabel as L
+from fixtures_radarscenes import write_root
 from radar_pyg.data import datamodule as datamodule_module
 from radar_pyg.data.class_weights import class_weights
 from radar_pyg.data.datamodule import EvalDistributedSampler, LoaderWorkerInit, RadarDataModule, split_sequences
-from radar_pyg.io.radarscenes_writer import write_sensors_json, write_sequence, write_sequences_json
 from radar_pyg.transforms import FEATURE_PRESETS, feature_statistics
 
 TRAIN = [f"sequence_{i}" for i in (1, 2, 3, 4, 5)]
@@ -49,18 +47,6 @@ def root(tmp_path_factory) -> Path:
     """
     categories = {**{n: "train" for n in TRAIN}, **{n: "validation" for n in TEST}}
     return write_root(tmp_path_factory.mktemp("dm") / "radarscenes", categories, relabelled=TEST)
-
-
-def write_root(root: Path, categories: dict[str, str], relabelled) -> Path:
-    """The sequences of ``categories`` (60 scans each); in those ``relabelled`` the pedestrian is a CAR."""
-    for i, (name, category) in enumerate(categories.items()):
-        radar, odo = make_sequence(n_scans=60, seed=i)
-        if name in relabelled:
-            radar["label_id"][radar["label_id"] == L.PEDESTRIAN] = L.CAR
-        write_sequence(root, name, category, radar, odo)
-    write_sequences_json(root, categories)
-    write_sensors_json(root)
-    return root
 
 
 @pytest.fixture(scope="module")

@@ -5,14 +5,17 @@ from __future__ import annotations
 import lightning
 import pytest
 import torch
-from test_datamodule import TEST, TRAIN, write_root
 
+from fixtures_radarscenes import write_root
 from radar_pyg.data.datamodule import RadarDataModule
 from radar_pyg.data.draws import EvalDraws, draw_seed
 from radar_pyg.data.transfer import move_batch
 from radar_pyg.lit import PointClassifier
 from radar_pyg.lit.metrics import average_draws, every_detection_once
 from radar_pyg.nn import DGCNN
+
+TRAIN = [f"sequence_{i}" for i in (1, 2, 3, 4, 5)]
+TEST = ["sequence_6", "sequence_7"]
 
 
 @pytest.fixture(scope="module")
