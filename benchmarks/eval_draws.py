@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import warnings
+from pathlib import Path
 
 import torch
 
@@ -28,6 +29,10 @@ def main(argv=None) -> None:
     ap.add_argument("--draws", type=int, default=4, help="eval_draws K (>= 1)")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     args = ap.parse_args(argv)
+    if not Path(args.ckpt_path).is_file():
+        raise SystemExit(f"eval_draws: --ckpt_path {args.ckpt_path} is not a file; give a run's checkpoints/last.ckpt")
+    if args.draws < 1:
+        raise SystemExit(f"eval_draws: --draws {args.draws} must be >= 1")
     if args.threads:
         torch.set_num_threads(args.threads)
     warnings.filterwarnings("ignore", message="LightningCLI's args parameter is intended")
@@ -38,8 +43,8 @@ def main(argv=None) -> None:
             run=False,
         )
         model, dm, trainer = cli.model, cli.datamodule, cli.trainer
-        model.load_state_dict(torch.load(args.ckpt_path, map_location="cpu", weights_only=False)["state_dict"])
-        val = trainer.validate(model, datamodule=dm, verbose=False)[0]
+        # Lightning restores the weights; the test then runs at the threshold this validation chose
+        val = trainer.validate(model, datamodule=dm, ckpt_path=args.ckpt_path, verbose=False)[0]
         test = trainer.test(model, datamodule=dm, verbose=False)[0]
     per_class = ", ".join(f"{n} {test['test/f1/' + n]:.3f}" for n in dm.class_names)
     print(f"eval_draws {args.draws}: STATIC threshold {model.static_threshold}, val F1-macro {val['val/f1_macro']:.4f}")
