@@ -190,6 +190,12 @@ def test_methods_and_data_resolve_to_configs_and_pieces(tiny_bench, tmp_path):
     wrapped = tmp_path / "gcn.yaml"
     wrapped.write_text(yaml.safe_dump({"data": {"class_path": "C", "init_args": {"windows": "w.yaml"}}}))
     assert resolve_method(str(wrapped)).data_key == "data.init_args.windows"
+    shipped = resolve_method("radar_dgcnn", data_format="nuscenes")  # experiments/nuscenes/radar_dgcnn.yaml
+    assert shipped.name == "radar_dgcnn" and Path(shipped.config).parent.name == "nuscenes"
+    assert Path(resolve_method("radar_dgcnn", data_format="radarscenes").config).parent.name == "experiments"
+    assert Path(resolve_method("dgcnn", data_format="nuscenes").config).parent.name == "experiments"  # no variant
+    spec = parse_spec(["--methods", "radar_dgcnn,dgcnn", "--data", "nuscenes", "--folds", "official", "--out", "x"])
+    assert [Path(m.config).parent.name for m in spec.methods] == ["nuscenes", "experiments"]
     real = data_override(str(tiny_bench["root"]))
     assert real.format == "radarscenes" and real.piece.endswith("data/radarscenes.yaml") and real.root
     assert data_override("nuscenes").piece.endswith("data/nuscenes.yaml") and data_override("radarscenes").piece is None

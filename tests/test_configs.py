@@ -24,6 +24,7 @@ EXPERIMENTS = sorted(
     [
         *(REPO / "experiments").glob("*.yaml"),
         *(REPO / "experiments" / "thesis").glob("*.yaml"),
+        *(REPO / "experiments" / "nuscenes").glob("*.yaml"),  # a method file's variant for nuScenes
         *(REPO / "experiments" / "clustering").glob("gcn_*.yaml"),  # the other clustering rows: test_clustering_cli.py
     ]
 )
@@ -75,8 +76,7 @@ def test_every_experiment_builds_its_model_and_data(path, radarscenes_dataset):
 
     root = ["--data.init_args.root", str(radarscenes_dataset())] if path.parent.name == "thesis" else []
     cli = RadarCLI(args=["--config", str(path), *root, "--trainer.logger", "false"], run=False)
-    config = yaml.safe_load(path.read_text())["model"]["model"]
-    module, name = config["class_path"].rsplit(".", 1)
+    module, name = METHOD_MODELS.get(path.stem.split("_radarscenes")[0], "radar_pyg.nn.DGCNN").rsplit(".", 1)
     model = cli.model.model
     assert isinstance(model, getattr(importlib.import_module(module), name))
     assert model.in_channels == cli.datamodule.num_features and model.num_classes == cli.datamodule.num_classes
@@ -134,6 +134,25 @@ def test_composed_configs_read_their_pieces_relative_to_the_file(tmp_path):
     thesis = print_config("--config", str(REPO / "experiments" / "thesis" / "dgcnn_radarscenes.yaml"), cwd=tmp_path)
     assert swapped["data"] == thesis["data"] and swapped["trainer"] == thesis["trainer"]
     assert thesis["model"]["model"]["init_args"]["offset_norm"] is False  # the thesis protocol: plain Eq. 5.7
+
+
+def test_the_nuscenes_variant_is_the_method_file_with_its_one_change(tmp_path):
+    """experiments/nuscenes/radar_dgcnn.yaml composes the method file and the nuScenes data piece
+    and changes offset_norm only: the same config as the README's command with the override."""
+    variant = print_config("--config", str(REPO / "experiments" / "nuscenes" / "radar_dgcnn.yaml"), cwd=tmp_path)
+    by_hand = print_config(
+        "--config",
+        str(REPO / "experiments" / "radar_dgcnn.yaml"),
+        "--data",
+        str(REPO / "experiments" / "data" / "nuscenes.yaml"),
+        "--model.model.init_args.offset_norm",
+        "false",
+        cwd=tmp_path,
+    )
+    assert variant == by_hand
+    assert variant["data"]["init_args"]["builtin"] == "sim-nuscenes-default"
+    assert variant["model"]["model"]["init_args"]["offset_norm"] is False
+    assert variant["model"]["operating_point"] == "val" and variant["model"]["optimizer"]["init_args"]["lr"] == 1e-3
 
 
 def test_schedule_of_the_main_job_follows_max_epochs():

@@ -139,10 +139,11 @@ def test_cosine_schedule_length_follows_max_epochs_unless_given(t_max, max_epoch
     )
     scheduler = module.configure_optimizers()["lr_scheduler"]["scheduler"]
     assert scheduler.T_max == expected
-    reference = torch.optim.lr_scheduler.CosineAnnealingLR(
-        torch.optim.Adam([torch.nn.Parameter(torch.zeros(1))], lr=1e-3), T_max=expected
-    )
+    reference_optimizer = torch.optim.Adam([torch.nn.Parameter(torch.zeros(1))], lr=1e-3)
+    reference = torch.optim.lr_scheduler.CosineAnnealingLR(reference_optimizer, T_max=expected)
     for _ in range(expected):  # the same learning rates as torch's scheduler of that length
+        for stepped in (scheduler.optimizer, reference_optimizer):
+            stepped.step()  # an epoch's steps before the schedule's, as in training (no warning)
         scheduler.step()
         reference.step()
         assert scheduler.get_last_lr() == pytest.approx(reference.get_last_lr())

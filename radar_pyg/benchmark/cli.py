@@ -121,7 +121,8 @@ def parse_spec(argv: Optional[Sequence[str]] = None) -> BenchmarkSpec:
         if arg.startswith("-") and not arg.startswith(_FORWARDED):
             raise BenchmarkError(f"{arg}: unknown option; see python -m radar_pyg.benchmark --help")
     experiments = Path(args.experiments)
-    methods = resolve_methods(args.methods, experiments)
+    data = data_override(args.data, experiments)
+    methods = resolve_methods(args.methods, experiments, data.format)  # a format's variant of a method first
     if args.folds == OFFICIAL:
         folds = None
     else:
@@ -133,7 +134,7 @@ def parse_spec(argv: Optional[Sequence[str]] = None) -> BenchmarkSpec:
             raise BenchmarkError(f"--folds {folds}: cross-validation needs k >= 2 (or --folds official)")
     return BenchmarkSpec(
         methods=methods,
-        data=data_override(args.data, experiments),
+        data=data,
         folds=folds,
         out=args.out,
         seeds=_ints(args.seeds, "--seeds"),

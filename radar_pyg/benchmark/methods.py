@@ -1,8 +1,11 @@
 """What the benchmark runs: a *method* is a config file run by an entry point; ``--data`` is a data piece.
 
 * :func:`resolve_method`: ``radar_dgcnn`` is ``<experiments>/radar_dgcnn.yaml`` (then
-  ``<experiments>/clustering/<name>.yaml``); ``NAME=path.yaml`` or a ``.yaml`` path names
-  a config directly (its stem is the name).
+  ``<experiments>/clustering/<name>.yaml``); with the data's format known (``--data``),
+  that format's variant ``<experiments>/<format>/<name>.yaml`` comes first where there is
+  one (``experiments/nuscenes/radar_dgcnn.yaml``: the method file with a setting of its
+  own on nuScenes), under the same name, so the tables of both datasets line up;
+  ``NAME=path.yaml`` or a ``.yaml`` path names a config directly (its stem is the name).
 * :data:`ENTRY_POINTS` is the extension point for other entry points: an
   :class:`EntryPoint` says which ``python -m`` module runs a config and how that module
   takes the seed, the data piece, the fold and the run folder. Every point-wise method
@@ -109,8 +112,10 @@ def data_key_of(doc: dict, config: Path) -> str:
     return "data"
 
 
-def resolve_method(spec: str, experiments: Path = EXPERIMENTS) -> Method:
-    """The :class:`Method` of ``spec`` (module docstring); an unknown one is a :class:`BenchmarkError`."""
+def resolve_method(spec: str, experiments: Path = EXPERIMENTS, data_format: Optional[str] = None) -> Method:
+    """The :class:`Method` of ``spec`` (module docstring); an unknown one is a :class:`BenchmarkError`.
+    ``data_format`` (``"radarscenes"`` / ``"nuscenes"`` / None): a name's variant for that
+    format, ``<experiments>/<data_format>/<name>.yaml``, is taken first where it exists."""
     spec = spec.strip()
     name, _, path = spec.partition("=") if "=" in spec else ("", "", spec)
     if path.endswith((".yaml", ".yml")):
@@ -120,7 +125,10 @@ def resolve_method(spec: str, experiments: Path = EXPERIMENTS) -> Method:
         name = name or config.stem
     else:
         name = name or path
-        found = [p for p in (experiments / f"{path}.yaml", experiments / "clustering" / f"{path}.yaml") if p.is_file()]
+        candidates = [experiments / f"{path}.yaml", experiments / "clustering" / f"{path}.yaml"]
+        if data_format:
+            candidates.insert(0, experiments / data_format / f"{path}.yaml")
+        found = [p for p in candidates if p.is_file()]
         if not found:
             known = sorted(p.stem for p in experiments.glob("*.yaml"))
             raise BenchmarkError(
@@ -134,9 +142,9 @@ def resolve_method(spec: str, experiments: Path = EXPERIMENTS) -> Method:
     return Method(name, str(config.resolve()), entry_point_of(doc), data_key_of(doc, config))
 
 
-def resolve_methods(specs: str, experiments: Path = EXPERIMENTS) -> list[Method]:
-    """Comma-separated method specs, each once (module docstring)."""
-    methods = [resolve_method(s, experiments) for s in specs.split(",") if s.strip()]
+def resolve_methods(specs: str, experiments: Path = EXPERIMENTS, data_format: Optional[str] = None) -> list[Method]:
+    """Comma-separated method specs, each once (module docstring; ``data_format``: :func:`resolve_method`)."""
+    methods = [resolve_method(s, experiments, data_format) for s in specs.split(",") if s.strip()]
     if not methods:
         raise BenchmarkError("--methods: give at least one method, e.g. --methods radar_dgcnn,dgcnn")
     names = [m.name for m in methods]
