@@ -228,7 +228,10 @@ def test_same_seed_same_metrics(tiny):
     )
 
 
-def test_python_m_fit_ddp_two_cpu_processes_scores_every_detection_once(tiny):
+@pytest.mark.parametrize("draws", [1, 3])
+def test_python_m_fit_ddp_two_cpu_processes_scores_every_detection_once(tiny, draws):
+    """Two DDP processes on the CPU: every test detection once in results / predictions, with
+    one evaluation selection and with several (their mean per detection, on one process each)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO)}
     env.pop(RUN_DIR_ENV, None)
     proc = subprocess.run(
@@ -239,7 +242,9 @@ def test_python_m_fit_ddp_two_cpu_processes_scores_every_detection_once(tiny):
             "--config",
             tiny["config"],
             "--run.name",
-            "ddp",
+            f"ddp{draws}",
+            "--data.init_args.eval_draws",
+            str(draws),
             "--trainer.accelerator",
             "cpu",
             "--trainer.devices",
@@ -256,7 +261,7 @@ def test_python_m_fit_ddp_two_cpu_processes_scores_every_detection_once(tiny):
         timeout=240,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    runs = list((tiny["runs"] / "ddp").iterdir())
+    runs = list((tiny["runs"] / f"ddp{draws}").iterdir())
     assert len(runs) == 1  # the worker process used the launcher's run folder
     assert proc.stdout.count(f"run folder: {runs[0]}") >= 2  # named at the start and at the end
     assert proc.stdout.count("elapsed: ") == 1 and proc.stdout.rstrip().splitlines()[-1].startswith("elapsed: ")
