@@ -1,6 +1,6 @@
 """Training and evaluation cost of an experiment config on this machine.
 
-    python benchmarks/train.py --config experiments/radar_dgcnn.yaml [--steps 6] [CLI overrides ...]
+    python benchmarks/train.py --config experiments/radar_dgcnn.yaml [--steps 6] [--bf16] [CLI overrides ...]
 
 Builds the data module and the model exactly as ``python -m radar_pyg.fit`` does (the same
 ``RadarCLI``, so every ``--data.*`` / ``--model.*`` / ``--run.threads`` override works),
@@ -43,9 +43,11 @@ def _batches(loader, n):
     return out
 
 
-def _train_step(module, optimizer, batch) -> None:
-    """Forward, loss, backward and optimiser step of one batch, as the fit does."""
-    loss = module._loss(module(batch), batch)
+def _train_step(module, optimizer, batch, autocast: bool = False) -> None:
+    """Forward, loss, backward and optimiser step of one batch, as the fit does (``autocast``:
+    forward and loss under CPU autocast to bfloat16, as ``--trainer.precision bf16-mixed``)."""
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+        loss = module._loss(module(batch), batch)
     optimizer.zero_grad()
     loss.backward()
     optimizer.step()
@@ -54,6 +56,9 @@ def _train_step(module, optimizer, batch) -> None:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=6, help="timed steps of each kind (after one warm-up)")
+    parser.add_argument(
+        "--bf16", action="store_true", help="training steps under CPU autocast to bfloat16 (bf16-mixed)"
+    )
     known, overrides = parser.parse_known_args(argv)
     import warnings
 
@@ -83,7 +88,7 @@ def main(argv: list[str] | None = None) -> dict:
     times = []
     for i, batch in enumerate(train_batches):
         start = time.perf_counter()
-        _train_step(module, optimizer, batch)
+        _train_step(module, optimizer, batch, known.bf16)
         if i:
             times.append(time.perf_counter() - start)
     train_s = sum(times) / len(times) if times else math.nan
@@ -97,7 +102,7 @@ def main(argv: list[str] | None = None) -> dict:
         batch = next(loader_iter, None)
         if batch is None:
             break
-        _train_step(module, optimizer, batch)
+        _train_step(module, optimizer, batch, known.bf16)
         if i:
             loop_times.append(time.perf_counter() - start)
         start = time.perf_counter()
@@ -129,6 +134,7 @@ def main(argv: list[str] | None = None) -> dict:
     result = {
         "machine": f"{platform.machine()} {os.cpu_count()} cpus, torch {torch.__version__}, "
         f"{torch.get_num_threads()} threads, load {os.getloadavg()[0]:.1f}",
+        "bf16": known.bf16,
         "num_points": dm.num_points,
         "train_num_points": dm.train_num_points,
         "num_workers": dm.num_workers,

@@ -84,6 +84,27 @@ def fit(tiny, name, *extra, **cli_kwargs) -> RadarCLI:
     return main("fit", ["--config", tiny["config"], "--run.name", name, *extra], **cli_kwargs)
 
 
+def tiny_datamodule(tiny):
+    """The tiny config's data module (same data, cache and sampling as the CLI runs)."""
+    from radar_pyg.data.datamodule import RadarDataModule
+
+    return RadarDataModule(
+        root=str(tiny["root"]),
+        cache_dir=str(tiny["base"] / "cache"),
+        num_points=128,
+        num_workers=0,
+        val_fraction=0.5,
+        batch_size=2,
+    )
+
+
+def expected_detections(tiny) -> int:
+    """Detections of the test windows, counted from the data module itself."""
+    dm = tiny_datamodule(tiny)
+    dm.setup("test")
+    return sum(int(b.num_detections.sum()) for b in dm.test_dataloader())
+
+
 def read_csv(path) -> list[dict]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))

@@ -21,7 +21,7 @@ import torch
 import yaml
 from lightning.pytorch import Callback
 
-from fixtures_cli import REPO, fit, read_csv
+from fixtures_cli import REPO, expected_detections, fit, read_csv, tiny_datamodule
 from radar_pyg.run import RadarCLI, main
 from radar_pyg.run.positions import window_detection_positions
 from radar_pyg.run.run_dir import RUN_DIR_ENV, latest_run
@@ -36,27 +36,6 @@ def _cli_env(cli_env):
 
 def per_epoch(rows, key) -> list[tuple[int, float]]:
     return [(int(r["epoch"]), float(r[key])) for r in rows if r.get(key)]
-
-
-def tiny_datamodule(tiny):
-    """The tiny config's data module (same data, cache and sampling as the CLI runs)."""
-    from radar_pyg.data.datamodule import RadarDataModule
-
-    return RadarDataModule(
-        root=str(tiny["root"]),
-        cache_dir=str(tiny["base"] / "cache"),
-        num_points=128,
-        num_workers=0,
-        val_fraction=0.5,
-        batch_size=2,
-    )
-
-
-def expected_detections(tiny) -> int:
-    """Detections of the test windows, counted from the data module itself."""
-    dm = tiny_datamodule(tiny)
-    dm.setup("test")
-    return sum(int(b.num_detections.sum()) for b in dm.test_dataloader())
 
 
 @pytest.fixture(scope="module")

@@ -82,7 +82,16 @@ def _fused_edge_conv(
 ) -> Tensor:
     r"""``Linear -> BatchNorm1d -> ReLU`` on every edge message ``[x_i, D (x_j - x_i)]``
     (``D = diag(offset_scale)``, the identity when None), max over N(i), computed per point:
-    see :class:`EdgeConvLayer`."""
+    see :class:`EdgeConvLayer`. Under mixed precision (autocast) it runs in the weights' dtype
+    (float32): :math:`a_i + b_j` cancels to :math:`\phi p_i + \theta (p_j - p_i)`, whose offset
+    term bfloat16's three digits of :math:`a_i` and :math:`b_j` would lose; the sparse products
+    of the edge statistics have no bfloat16 kernel, and BatchNorm keeps its statistics in float32."""
+    with torch.autocast(x.device.type, enabled=False):
+        return _edge_conv(x.to(lin.weight.dtype), lin, bn, nbr, offset_scale)
+
+
+def _edge_conv(x: Tensor, lin: nn.Linear, bn: nn.BatchNorm1d, nbr: _Neighbourhood, offset_scale: Optional[Tensor]):
+    """The computation of :func:`_fused_edge_conv`, in the dtype of ``x`` and the weights."""
     c_in = x.size(1)
     w_phi, w_theta = lin.weight[:, :c_in], lin.weight[:, c_in:]
     if offset_scale is not None:  # theta D (p_j - p_i) = (theta D) (p_j - p_i)

@@ -155,7 +155,9 @@ class PointGNNLayer(MessagePassing):
             a = torch.addmm(torch.mm(s, w_s.t()), pos, w_x.t())  # W_x x_j + W_s s_j
             u = torch.addmm(lin1.bias, delta - pos, w_x.t())  # W_x (dx_i - x_i) + b
             nbr = nbr if nbr is not None else self.neighbourhood(edge_index, s.size(0))
-            agg = torch.relu(_EdgeMaxLinear.apply(a, u, lin2.weight, lin2.bias, nbr))
+            dtype = lin2.weight.dtype  # mixed precision (autocast): the fused max in the weights' dtype
+            with torch.autocast(a.device.type, enabled=False):
+                agg = torch.relu(_EdgeMaxLinear.apply(a.to(dtype), u.to(dtype), lin2.weight, lin2.bias, nbr))
         else:
             loops = add_self_loops(remove_self_loops(edge_index)[0], num_nodes=s.size(0))[0]
             agg = self.propagate(loops, s=s, pos=pos, delta=delta)

@@ -1,0 +1,69 @@
+"""Mixed precision (Lightning's ``trainer.precision: bf16-mixed``, CPU autocast to bfloat16).
+
+The fused parts with their own gradients, the EdgeConvs (:func:`radar_pyg.nn.blocks._fused_edge_conv`:
+its a_i + b_j cancels to the offsets, its edge statistics need sparse products, which have no
+bfloat16 kernel) and Point-GNN's fused max (:class:`radar_pyg.nn.pointgnn.PointGNNLayer`), run in
+the weights' float32 under autocast; the other linear layers run in bfloat16. Checked against
+the same model in float32, and by a whole fit.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from fixtures_cli import expected_detections, fit
+from fixtures_models import IN, C, one_torch_thread, windows  # noqa: F401  (fixture: one torch thread)
+from radar_pyg.nn import DGCNN, RadarPointGNN
+
+MODELS = {
+    "dgcnn_radius_offset_norm": lambda: DGCNN(
+        IN, C, k=8, conv_channels=(16, 16), head_channels=(32,), dropout=0.0, first_graph="radius", offset_norm=True
+    ),
+    "dgcnn_knn": lambda: DGCNN(IN, C, k=8, conv_channels=(16, 16), head_channels=(32,), dropout=0.0, first_graph="knn"),
+    "radar_pointgnn": lambda: RadarPointGNN(
+        IN, C, point_channels=(8, 16), state_channels=(16, 16), edge_channels=(12, 20), offset_channels=(8,)
+    ),
+}
+
+
+def _step(model, batch, autocast: bool):
+    model.zero_grad()
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+        logits = model(batch)
+        loss = F.cross_entropy(logits.float(), batch.y)
+    loss.backward()
+    grads = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None])
+    return logits.float().detach(), grads
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_training_step_under_bf16_autocast_follows_float32(name):
+    torch.manual_seed(0)
+    model = MODELS[name]().train()
+    reference = copy.deepcopy(model)
+    batch = windows([60, 45], seed=3)
+    logits, grads = _step(model, batch, autocast=True)
+    ref_logits, ref_grads = _step(reference, batch, autocast=False)
+    assert torch.isfinite(logits).all() and torch.isfinite(grads).all()
+    assert all(p.dtype == torch.float32 for p in model.parameters())  # master weights stay float32
+    # training (BatchNorm on batch statistics, the head in bfloat16): the same decisions and
+    # gradient direction; EdgeConv in bfloat16 itself gave 0.92-0.97 of the decisions and a cosine
+    # of 0.93-0.98 here (its offsets lost to cancellation), and no backward at all before that
+    assert (logits.argmax(1) == ref_logits.argmax(1)).float().mean() >= 0.95
+    assert F.cosine_similarity(grads, ref_grads, dim=0) > 0.99
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        evaluated = model.eval()(batch).float()
+    reference_eval = reference.eval()(batch)
+    assert (evaluated - reference_eval).abs().max() <= 0.05 * reference_eval.abs().max()
+
+
+def test_fit_with_bf16_mixed_precision_scores_every_detection(tiny):
+    cli = fit(tiny, "bf16", "--trainer.precision", "bf16-mixed", "--trainer.max_epochs", "1")
+    assert cli.trainer.precision == "bf16-mixed"
+    assert cli.results["num_detections"] == expected_detections(tiny)
+    assert 0.0 <= cli.results["test"]["f1_macro"] <= 1.0 and math.isfinite(cli.results["test"]["f1_macro"])
