@@ -166,12 +166,17 @@ class FeatureFusionBlock(nn.Module):
             )
         if pos.size(-1) != self.pos_dim:
             raise ValueError(f"FeatureFusionBlock: pos has {pos.size(-1)} columns, pos_dim={self.pos_dim}; set pos_dim")
-        pos = pos.to(h.dtype)
-        nodes = self.mlp(torch.relu(self.filter(h, pos, graphs, fused)))
-        if not fused:
-            return global_max_pool(nodes, graphs.union()[1], size=graphs.n)
-        rows = nodes.index_select(0, graphs.row.view(-1)).view(graphs.n, SLOTS, -1)
-        return rows.amax(1)  # empty slots repeat the centre's row: the max is unchanged
+        # mixed precision (autocast): the block in the weights' float32; in bfloat16 the fused filter's
+        # [h_j, p_j] Theta - p_i Theta loses the local coordinates, and the shared MLP's BatchNorm
+        # on batch statistics amplifies the rest (tests/test_mixed_precision.py)
+        dtype = self.cheb.lins[0].weight.dtype
+        with torch.autocast(h.device.type, enabled=False):
+            h, pos = h.to(dtype), pos.to(dtype)
+            nodes = self.mlp(torch.relu(self.filter(h, pos, graphs, fused)))
+            if not fused:
+                return global_max_pool(nodes, graphs.union()[1], size=graphs.n)
+            rows = nodes.index_select(0, graphs.row.view(-1)).view(graphs.n, SLOTS, -1)
+            return rows.amax(1)  # empty slots repeat the centre's row: the max is unchanged
 
     def extra_repr(self) -> str:
         return f"{self.in_channels}, {self.out_channels}, K={self.K}, pos_dim={self.pos_dim}"
