@@ -152,12 +152,13 @@ class PointGNNLayer(MessagePassing):
         if self._fusable():
             lin1, lin2 = self.mlp_f[0], self.mlp_f[2]
             w_x, w_s = lin1.weight[:, : self.pos_dims], lin1.weight[:, self.pos_dims :]
-            a = torch.addmm(torch.mm(s, w_s.t()), pos, w_x.t())  # W_x x_j + W_s s_j
-            u = torch.addmm(lin1.bias, delta - pos, w_x.t())  # W_x (dx_i - x_i) + b
             nbr = nbr if nbr is not None else self.neighbourhood(edge_index, s.size(0))
-            dtype = lin2.weight.dtype  # mixed precision (autocast): the fused max in the weights' dtype
-            with torch.autocast(a.device.type, enabled=False):
-                agg = torch.relu(_EdgeMaxLinear.apply(a.to(dtype), u.to(dtype), lin2.weight, lin2.bias, nbr))
+            dtype = lin1.weight.dtype  # mixed precision (autocast): in the weights' float32, since a_j + u_i
+            with torch.autocast(s.device.type, enabled=False):  # cancels to W_x (x_j - x_i + dx_i)
+                s_, pos_, delta_ = s.to(dtype), pos.to(dtype), delta.to(dtype)
+                a = torch.addmm(torch.mm(s_, w_s.t()), pos_, w_x.t())  # W_x x_j + W_s s_j
+                u = torch.addmm(lin1.bias, delta_ - pos_, w_x.t())  # W_x (dx_i - x_i) + b
+                agg = torch.relu(_EdgeMaxLinear.apply(a, u, lin2.weight, lin2.bias, nbr))
         else:
             loops = add_self_loops(remove_self_loops(edge_index)[0], num_nodes=s.size(0))[0]
             agg = self.propagate(loops, s=s, pos=pos, delta=delta)
