@@ -24,6 +24,16 @@ from radar_pyg.neighbors import radius_graph
 from radar_pyg.transforms import AssembleFeatures, DropEdges, FixedPoints, NodeDegree, RadiusGraph, feature_statistics
 
 IN, C = 5, 4
+TINY_RADGT = dict(
+    gfsm_channels=(8, 8, 12),
+    dgcnn_channels=(8, 8, 6),
+    k=4,
+    attention_channels=16,
+    attention_blocks=2,
+    head_channels=(16,),
+    dropout=0.0,
+)
+"""RadGT's sizes in the tests (``RadGT(IN, C, **TINY_RADGT)``): every block, a few channels."""
 
 
 @pytest.fixture(autouse=True)

@@ -19,18 +19,9 @@ import torch
 import torch.nn.functional as F
 
 from fixtures_cli import expected_detections, fit
-from fixtures_models import IN, C, one_torch_thread, windows  # noqa: F401  (fixture: one torch thread)
+from fixtures_models import IN, TINY_RADGT, C, one_torch_thread, windows  # noqa: F401  (fixture: one torch thread)
 from radar_pyg.nn import DGCNN, PointNet2, PointNGCNN, RadarPointGNN, RadGT
 
-SMALL_RADGT = dict(
-    gfsm_channels=(8, 8, 12),
-    dgcnn_channels=(8, 8, 6),
-    k=4,
-    attention_channels=16,
-    attention_blocks=2,
-    head_channels=(16,),
-    dropout=0.0,
-)
 MODELS = {  # name -> (model, its training step checked against float32: decisions and gradient direction)
     "dgcnn_radius_offset_norm": (
         lambda: DGCNN(IN, C, k=8, conv_channels=(16, 16), head_channels=(32,), dropout=0.0, offset_norm=True),
@@ -46,11 +37,11 @@ MODELS = {  # name -> (model, its training step checked against float32: decisio
         ),
         True,
     ),
-    "radgt_no_gfsm": (lambda: RadGT(IN, C, gfsm=False, **SMALL_RADGT), True),
+    "radgt_no_gfsm": (lambda: RadGT(IN, C, gfsm=False, **TINY_RADGT), True),
     # training under bf16 deviates more here (gradient cosine 0.78-0.99 on these tiny models, the
     # shared MLPs' BatchNorm on batch statistics in bfloat16): their evaluation is checked
-    "radgt": (lambda: RadGT(IN, C, **SMALL_RADGT), False),
-    "radgt_no_tsm": (lambda: RadGT(IN, C, tsm=False, **SMALL_RADGT), False),
+    "radgt": (lambda: RadGT(IN, C, **TINY_RADGT), False),
+    "radgt_no_tsm": (lambda: RadGT(IN, C, tsm=False, **TINY_RADGT), False),
     "pointngcnn": (lambda: PointNGCNN(IN, C, conv_channels=(8, 8, 12), head_channels=(16, 12), dropout=0.0), False),
     "pointnet2": (lambda: PointNet2(IN, C, dropout=0.0), False),
 }

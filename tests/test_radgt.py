@@ -8,24 +8,14 @@ import pytest
 import torch
 from torch_geometric.data import Batch, Data
 
-from fixtures_models import IN, C, one_torch_thread, permuted, radar_window, train_steps, windows  # noqa: F401
+from fixtures_models import IN, TINY_RADGT, C, one_torch_thread, permuted, radar_window, train_steps, windows  # noqa: F401
 from radar_pyg.nn import DGCNN, OffsetAttention, RadGT
 from radar_pyg.nn.attention import DenseOffsetAttention, complete_graph
 from radar_pyg.nn.feature_fusion import ffb_parameters
 
 
 def tiny(**kw) -> RadGT:
-    args = dict(
-        gfsm_channels=(8, 8, 12),
-        dgcnn_channels=(8, 8, 6),
-        k=4,
-        attention_channels=16,
-        attention_blocks=2,
-        head_channels=(16,),
-        dropout=0.0,
-    )
-    args.update(kw)
-    return RadGT(IN, C, **args)
+    return RadGT(IN, C, **{**TINY_RADGT, **kw})
 
 
 def count(model) -> int:
