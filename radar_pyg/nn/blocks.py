@@ -87,10 +87,12 @@ def _fused_edge_conv(
     term bfloat16's three digits of :math:`a_i` and :math:`b_j` would lose; the sparse products
     of the edge statistics have no bfloat16 kernel, and BatchNorm keeps its statistics in float32."""
     with torch.autocast(x.device.type, enabled=False):
-        return _edge_conv(x.to(lin.weight.dtype), lin, bn, nbr, offset_scale)
+        return _fused_edge_conv_impl(x.to(lin.weight.dtype), lin, bn, nbr, offset_scale)
 
 
-def _edge_conv(x: Tensor, lin: nn.Linear, bn: nn.BatchNorm1d, nbr: _Neighbourhood, offset_scale: Optional[Tensor]):
+def _fused_edge_conv_impl(
+    x: Tensor, lin: nn.Linear, bn: nn.BatchNorm1d, nbr: _Neighbourhood, offset_scale: Optional[Tensor]
+) -> Tensor:
     """The computation of :func:`_fused_edge_conv`, in the dtype of ``x`` and the weights."""
     c_in = x.size(1)
     w_phi, w_theta = lin.weight[:, :c_in], lin.weight[:, c_in:]
