@@ -8,7 +8,7 @@ import torch
 
 from fixtures_radarscenes import write_root
 from radar_pyg.data.datamodule import RadarDataModule
-from radar_pyg.data.draws import EvalDraws, draw_seed
+from radar_pyg.data.draws import EvalDraws, apply_draws, draw_seed
 from radar_pyg.data.transfer import move_batch
 from radar_pyg.lit import PointClassifier
 from radar_pyg.lit.metrics import average_draws, every_detection_once
@@ -82,6 +82,35 @@ def test_a_list_of_draws_is_scored_once_with_the_mean_distribution(root, cache):
     rows = trainer.predict(module, datamodule=dm)
     assert sum(len(r["y_pred"]) for r in rows) == total
     assert torch.allclose(rows[0]["probs"], scored.probs)
+
+
+def test_the_draws_leave_the_window_read_as_it_was(root, cache):
+    """apply_draws gives each draw a shallow copy: the package's eval transforms must neither
+    write into the window's tensors nor leave attributes on it (the deep copy it replaced
+    made that safe by construction)."""
+    dm = make_dm(root, cache, eval_draws=3)
+    windows = dm.subsets["test"].windows
+    for index in range(len(windows)):
+        window = windows[index]
+        before = window.clone()
+        draws = apply_draws(window, dm.eval_transforms)
+        assert sorted(window.keys()) == sorted(before.keys())
+        for key in before.keys():
+            if torch.is_tensor(before[key]):
+                assert torch.equal(window[key], before[key]), key
+        for draw, tf in zip(draws, dm.eval_transforms):  # = each transform of its own deep copy
+            alone = tf(before.clone())
+            assert sorted(draw.keys()) == sorted(alone.keys())
+            assert all(torch.equal(draw[k], alone[k]) for k in alone.keys() if torch.is_tensor(alone[k]))
+
+    def tags(data):  # a plain callable, not a BaseTransform: sets an attribute of its input
+        data.tag = len(getattr(data, "tags", ()))
+        data.tags = [*getattr(data, "tags", ()), 1]
+        return data
+
+    window = windows[0]
+    out = apply_draws(window, [tags, tags, tags])
+    assert [d.tag for d in out] == [0, 0, 0] and "tags" not in window.keys()
 
 
 def test_draws_of_other_detections_are_a_one_line_error(root, cache):

@@ -25,6 +25,7 @@ the batch in batch d).
 
 from __future__ import annotations
 
+import copy
 from typing import Callable, Sequence
 
 from torch.utils.data import Dataset
@@ -41,10 +42,16 @@ def draw_seed(seed: int, draw: int) -> int:
 
 
 def apply_draws(window, transforms: Sequence[Callable]) -> list:
-    """``[transforms[0](window), ..., transforms[K-1](window)]``; every draw but the last
-    transforms a copy (a transform may set attributes of its input)."""
-    last = len(transforms) - 1
-    return [tf(window if d == last else window.clone()) for d, tf in enumerate(transforms)]
+    """``[transforms[0](window), ..., transforms[K-1](window)]``, each draw given a shallow
+    copy (``copy.copy``) of the one window read.
+
+    Contract: a transform may set or delete attributes of its input, but not write into its
+    tensors in place, the contract of PyG's ``BaseTransform`` (whose ``__call__`` itself
+    transforms ``copy.copy(data)``), which FixedPoints, RadiusGraph and AssembleFeatures keep
+    (``tests/test_eval_draws.py`` checks the window is unchanged). A deep copy
+    (``Data.clone()``) for each draw cost 35-60 ms of CPU time per window of four draws,
+    most of the selection's time (docs/benchmarks.md, "Streaming a drive")."""
+    return [tf(copy.copy(window)) for tf in transforms]
 
 
 class EvalDraws(Dataset):
