@@ -5,6 +5,7 @@ RadarScenes transforms (FixedPoints to the thesis's 625 points)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from radar_pyg.data.nuscenes_dataset import NuScenesWindows
@@ -33,3 +34,10 @@ def test_cached_windows_equal_the_readers_and_are_reused(simulated_nuscenes, tmp
     assert train.sequence_names == root.scenes("train") and 0 < len(train) < len(ds)
     fixed = FixedPoints(625, static_class=3, seed=0)(ds[3].clone())
     assert fixed.pos.shape[0] == 625 and fixed.vx_comp.shape[0] == 625
+
+
+def test_a_pre_transform_worker_processes_cannot_take_is_a_one_line_error(simulated_nuscenes, tmp_path):
+    dataroot = simulated_nuscenes(N_SCENES, DURATION, SEED)
+    with pytest.raises(ValueError, match=r"^pre_transform .* cannot be sent to worker processes .*num_workers=0$"):
+        NuScenesWindows(dataroot, cache_dir=tmp_path, pre_transform=lambda d: d, num_workers=2)
+    assert not list(tmp_path.rglob("*.pt"))  # nothing processed, nothing half-written

@@ -166,17 +166,24 @@ class RadarScenesWindows(Dataset):
             "odometry": self.odometry,
             "pre_transform_code": code_hashes(pre_transform),
         }
+        self._open_keyed_cache(cache_dir, self.raw_root.name, force_reload)
+
+    # ------------------------------------------------------------------ processing
+    _UNIT = "sequence"  # what the log lines call one drive
+
+    def _open_keyed_cache(self, cache_dir, prefix: str, force_reload: bool) -> None:
+        """Open the cache folder ``<cache_dir>/<prefix>-<hash of params>`` (its key: the
+        params, :func:`params_hash`), process the drives it lacks and index the windows."""
         base = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-        self.cache_path = base / f"{self.raw_root.name}-{params_hash(self.params)}"
+        self.cache_path = base / f"{prefix}-{params_hash(self.params)}"
         self.processed_sequences: list[str] = []
         self._metas: dict[str, dict] = {}
         self._dirs: dict[str, Path] = {}
         self._prepare(force_reload)
-        counts = [self._metas[s]["num_windows"] for s in names]
-        self.window_counts: dict[str, int] = dict(zip(names, counts))
+        counts = [self._metas[s]["num_windows"] for s in self.sequence_names]
+        self.window_counts: dict[str, int] = dict(zip(self.sequence_names, counts))
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
-    # ------------------------------------------------------------------ processing
     def _open_cache(self) -> None:
         """Create the cache folder (one-line error if it cannot be), write its ``params.json``
         once, remove temp files of interrupted runs."""
@@ -193,36 +200,41 @@ class RadarScenesWindows(Dataset):
             atomic_write_bytes(params_file, json.dumps(self.params, indent=1).encode())
         remove_stale_temps(self.cache_path)
 
+    def _raw_keys(self) -> dict[str, str]:
+        """Per drive, the key of the raw files its cached windows come from (the suffix of
+        its cache folder: a changed file is processed again)."""
+        return {name: raw_key(self.radarscenes.data_dir, name) for name in self.sequence_names}
+
+    def _job(self, name: str, raw: str, final: Path) -> dict:
+        """The processing job of one drive (:func:`radar_pyg.data.processing.run_jobs`)."""
+        return {
+            "root": str(self.raw_root),
+            "sequence": name,
+            "raw": raw,
+            "final_dir": str(final),
+            "window_ms": self.window_ms,
+            "stride_ms": self.stride_ms,
+            "mapping": self.mapping,
+            "pre_transform": self.pre_transform,
+            "odometry": self.odometry,
+        }
+
     def _prepare(self, force_reload: bool) -> None:
         self._open_cache()
         jobs = []
-        for name in self.sequence_names:
-            raw = raw_key(self.radarscenes.data_dir, name)
+        for name, raw in self._raw_keys().items():
             final = self.cache_path / f"{name}-{raw}"
             self._dirs[name] = final
             meta = None if force_reload else read_valid_meta(final, raw)
             if meta is not None:
                 self._metas[name] = meta
                 continue
-            jobs.append(
-                {
-                    "root": str(self.raw_root),
-                    "sequence": name,
-                    "raw": raw,
-                    "final_dir": str(final),
-                    "window_ms": self.window_ms,
-                    "stride_ms": self.stride_ms,
-                    "mapping": self.mapping,
-                    "pre_transform": self.pre_transform,
-                    "odometry": self.odometry,
-                }
-            )
+            jobs.append(self._job(name, raw, final))
         if not jobs:
             return
         workers, start = max(1, min(self.num_workers, len(jobs))), time.time()
-        self._say(
-            f"processing {len(jobs)} sequence(s) of {self.raw_root} into {self.cache_path} with {workers} process(es)"
-        )
+        what = f"{len(jobs)} {self._UNIT}(s)"
+        self._say(f"processing {what} of {self.raw_root} into {self.cache_path} with {workers} process(es)")
         if workers > 1:
             try:
                 pickle.dumps(self.pre_transform)
@@ -232,7 +244,7 @@ class RadarScenesWindows(Dataset):
                     f"processes ({err}); define it at module level or pass num_workers=0"
                 ) from None
         run_jobs(jobs, workers, self._take_result)
-        self._say(f"processed {len(jobs)} sequence(s) in {time.time() - start:.1f} s")
+        self._say(f"processed {what} in {time.time() - start:.1f} s")
 
     def _say(self, message: str) -> None:
         log.info(message)

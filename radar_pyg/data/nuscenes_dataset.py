@@ -26,7 +26,6 @@ arguments of ``NuScenesWindows``.
 from __future__ import annotations
 
 import os
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Literal, Optional, Sequence
@@ -40,14 +39,11 @@ from radar_pyg.classes import ClassMapping, get_mapping
 from radar_pyg.data.cache import (
     CACHE_FORMAT_VERSION,
     code_hashes,
-    default_cache_dir,
     mapping_key,
     params_hash,
-    read_valid_meta,
     stable_repr,
 )
 from radar_pyg.data.dataset import RadarScenesWindows
-from radar_pyg.data.processing import run_jobs
 
 
 @dataclass(frozen=True)
@@ -199,51 +195,29 @@ class NuScenesWindows(RadarScenesWindows):
             "pre_transform": stable_repr(pre_transform),
             "pre_transform_code": code_hashes(pre_transform),
         }
-        base = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-        self.cache_path = base / f"{self.raw_root.name}-{version}-{params_hash(self.params)}"
-        self.processed_sequences: list[str] = []
-        self._metas: dict[str, dict] = {}
-        self._dirs: dict[str, Path] = {}
-        self._prepare(force_reload)
-        counts = [self._metas[s]["num_windows"] for s in names]
-        self.window_counts: dict[str, int] = dict(zip(names, counts))
-        self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._open_keyed_cache(cache_dir, f"{self.raw_root.name}-{version}", force_reload)
 
-    def _prepare(self, force_reload: bool) -> None:
+    _UNIT = "scene"
+
+    def _raw_keys(self) -> dict[str, str]:
+        """Every scene's windows come from the version folder's tables: one key for all."""
+        return dict.fromkeys(self.sequence_names, tables_key(self.nuscenes.table_root))
+
+    def _job(self, name: str, raw: str, final: Path) -> dict:
         from radar_pyg.io.nuscenes import scene_plan
 
-        self._open_cache()
-        raw = tables_key(self.nuscenes.table_root)
-        jobs = []
-        for name in self.sequence_names:
-            final = self.cache_path / f"{name}-{raw}"
-            self._dirs[name] = final
-            meta = None if force_reload else read_valid_meta(final, raw)
-            if meta is not None:
-                self._metas[name] = meta
-                continue
-            jobs.append(
-                {
-                    "format": "nuscenes",
-                    "sequence": name,
-                    "raw": raw,
-                    "final_dir": str(final),
-                    "plan": scene_plan(self.nuscenes, name, self.window_ms, self.reference_channel),
-                    "states": self._states,
-                    "lut": self._lut,
-                    "box_scale": self.box_scale,
-                    "mapping": self.mapping,
-                    "pre_transform": self.pre_transform,
-                }
-            )
-        if not jobs:
-            return
-        workers, start = max(1, min(self.num_workers, len(jobs))), time.time()
-        self._say(
-            f"processing {len(jobs)} scene(s) of {self.raw_root} into {self.cache_path} with {workers} process(es)"
-        )
-        run_jobs(jobs, workers, self._take_result)
-        self._say(f"processed {len(jobs)} scene(s) in {time.time() - start:.1f} s")
+        return {
+            "format": "nuscenes",
+            "sequence": name,
+            "raw": raw,
+            "final_dir": str(final),
+            "plan": scene_plan(self.nuscenes, name, self.window_ms, self.reference_channel),
+            "states": self._states,
+            "lut": self._lut,
+            "box_scale": self.box_scale,
+            "mapping": self.mapping,
+            "pre_transform": self.pre_transform,
+        }
 
     def drive_windows(self, scene: str):
         """The windows of a whole scene, one per key frame, made anew from the tables with
