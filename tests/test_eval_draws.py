@@ -6,7 +6,7 @@ import lightning
 import pytest
 import torch
 
-from fixtures_radarscenes import write_root
+from fixtures_datamodule import TEST, make_dm, small_root
 from radar_pyg.data.datamodule import RadarDataModule
 from radar_pyg.data.draws import EvalDraws, apply_draws, draw_seed
 from radar_pyg.data.transfer import move_batch
@@ -14,28 +14,15 @@ from radar_pyg.lit import PointClassifier
 from radar_pyg.lit.metrics import average_draws, every_detection_once
 from radar_pyg.nn import DGCNN
 
-TRAIN = [f"sequence_{i}" for i in (1, 2, 3, 4, 5)]
-TEST = ["sequence_6", "sequence_7"]
-
 
 @pytest.fixture(scope="module")
 def root(tmp_path_factory):
-    categories = {**{n: "train" for n in TRAIN}, **{n: "validation" for n in TEST}}
-    return write_root(tmp_path_factory.mktemp("draws") / "radarscenes", categories, relabelled=())
+    return small_root(tmp_path_factory.mktemp("draws"))
 
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
     return tmp_path_factory.mktemp("cache")
-
-
-def make_dm(root, cache, **kw) -> RadarDataModule:
-    args = dict(root=str(root), cache_dir=str(cache), num_points=120, batch_size=2, num_workers=0)
-    args.update(val_fraction=0.2, process_workers=0, **kw)
-    dm = RadarDataModule(**args)
-    dm.prepare_data()
-    dm.setup("fit")
-    return dm
 
 
 def covered(batch, g: int) -> torch.Tensor:

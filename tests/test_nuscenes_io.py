@@ -10,10 +10,10 @@ import warnings
 
 import numpy as np
 import pytest
-from fixtures_nuscenes import SCENE, T0, write_handmade
 from nuscenes.utils.data_classes import RadarPointCloud
 from nuscenes.utils.geometry_utils import points_in_box
 
+from fixtures_nuscenes import SCENE, T0, write_handmade
 from radar_pyg.classes import NUSCENES_THESIS
 from radar_pyg.io.errors import DatasetFormatError
 from radar_pyg.io.nuscenes import (
