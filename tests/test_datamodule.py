@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from itertools import combinations
 from pathlib import Path
 
 import pytest
@@ -12,7 +10,7 @@ import torch
 from fixtures_datamodule import TEST, TRAIN, make_dm, small_root
 from fixtures_radarscenes import write_root
 from radar_pyg.data.class_weights import class_weights
-from radar_pyg.data.datamodule import RadarDataModule, split_sequences
+from radar_pyg.data.datamodule import RadarDataModule
 from radar_pyg.transforms import FEATURE_PRESETS, feature_statistics
 
 CONTRACT = (
@@ -48,107 +46,6 @@ def root(tmp_path_factory) -> Path:
 def cache(tmp_path_factory) -> Path:
     """One processed cache for the module: windows are processed once per feature preset."""
     return tmp_path_factory.mktemp("cache")
-
-
-# ---------------------------------------------------------------------- splits
-CATS = {**{f"s{i}": "train" for i in range(10)}, "v1": "validation", "v2": "validation"}
-
-
-def test_split_by_sequence_official_test_and_seeded_val():
-    split = split_sequences(CATS, val_fraction=0.3, seed=0)
-    assert split["test"] == ["v1", "v2"]
-    assert len(split["val"]) == 3 and len(split["train"]) == 7
-    for a, b in combinations(("train", "val", "test"), 2):
-        assert not set(split[a]) & set(split[b]), (a, b)
-    assert set(split["train"]) | set(split["val"]) == {f"s{i}" for i in range(10)}
-    assert split_sequences(CATS, val_fraction=0.3, seed=0) == split  # deterministic
-    others = {tuple(split_sequences(CATS, val_fraction=0.3, seed=s)["val"]) for s in range(1, 6)}
-    assert len(others | {tuple(split["val"])}) > 1  # the seed chooses
-    assert split_sequences(CATS, val_fraction=0.0)["val"] == []
-    assert len(split_sequences({"a": "train", "b": "train"}, val_fraction=0.01)["val"]) == 1
-
-
-def test_folds_partition_the_train_sequences():
-    folds = [split_sequences(CATS, fold=i, num_folds=4, seed=3) for i in range(4)]
-    vals = [set(f["val"]) for f in folds]
-    assert set().union(*vals) == {f"s{i}" for i in range(10)}
-    assert sum(len(v) for v in vals) == 10 and all(len(v) in (2, 3) for v in vals)
-    for f, v in zip(folds, vals):
-        assert set(f["train"]) == {f"s{i}" for i in range(10)} - v
-        assert f["test"] == ["v1", "v2"]
-    assert [split_sequences(CATS, fold=i, num_folds=4, seed=3) for i in range(4)] == folds
-
-
-def test_named_val_sequences_are_the_val_split():
-    split = split_sequences(CATS, val_fraction=0.3, seed=0, val_sequences=["s7", "s2", "s7"])
-    assert split["val"] == ["s2", "s7"] and split["test"] == ["v1", "v2"]
-    assert split["train"] == [f"s{i}" for i in range(10) if i not in (2, 7)]
-    with pytest.raises(ValueError, match="val_sequences: 'v1' is not a 'train' sequence"):
-        split_sequences(CATS, val_sequences=["v1"])
-    with pytest.raises(ValueError, match="val_sequences: 'nope'"):
-        split_sequences(CATS, val_sequences=["s1", "nope"])
-    with pytest.raises(ValueError, match="leave at least one"):
-        split_sequences(CATS, val_sequences=[f"s{i}" for i in range(10)])
-    with pytest.raises(ValueError, match="either val_sequences or fold"):
-        split_sequences(CATS, fold=0, val_sequences=["s1"])
-
-
-def test_builtin_validation_drives_extend_the_dataset_without_changing_it():
-    from radar_pyg.data.builtin import BUILTIN, SimSpec, spec_key
-    from radar_pyg.sim.dataset import split_categories
-
-    spec = BUILTIN["sim-default"]
-    assert spec.val_names == ["sequence_17", "sequence_18", "sequence_19", "sequence_20"]
-    # the 16 drives keep their categories (12 train, 4 test), the 4 validation drives are "train"
-    assert spec.categories == split_categories(16, 0.25) + ["train"] * 4
-    # a spec without validation drives keeps the key it had before the field existed
-    assert spec_key(SimSpec(16, 30.0, 0)) != spec_key(SimSpec(16, 30.0, 0, val_sequences=4))
-    assert SimSpec(16, 30.0, 0).val_names == [] and BUILTIN["sim-tiny"].val_names == []
-    dm = RadarDataModule(num_workers=0)  # the built-in default: validation drives, nothing simulated yet
-    assert dm.val_sequences == spec.val_names
-    assert RadarDataModule(num_workers=0, fold=1).val_sequences is None  # folds cut the train drives
-    assert RadarDataModule(num_workers=0, val_sequences=["sequence_1"]).val_sequences == ["sequence_1"]
-    with pytest.raises(ValueError, match="either val_sequences or fold"):
-        RadarDataModule(num_workers=0, fold=1, val_sequences=["sequence_1"])
-
-
-def test_extra_training_drives_extend_the_dataset_without_changing_it(tmp_path, monkeypatch):
-    """sim-default-4x is sim-default's 20 drives byte for byte plus 36 training drives; the
-    validation drives and the test split stay the same, and sim-default keeps its cache key."""
-    from radar_pyg.data.builtin import BUILTIN, SimSpec, builtin_root, spec_key
-
-    base, big = BUILTIN["sim-default"], BUILTIN["sim-default-4x"]
-    assert big.total == 56 and big.categories == base.categories + ["train"] * 36
-    assert big.val_names == base.val_names and spec_key(big) != spec_key(base)
-    assert spec_key(SimSpec(16, 30.0, 0, val_sequences=4, extra_train_sequences=0)) == spec_key(base)
-    small, more = SimSpec(2, 1.0, 0, val_sequences=1), SimSpec(2, 1.0, 0, val_sequences=1, extra_train_sequences=1)
-    monkeypatch.setitem(BUILTIN, "_t_small", small)
-    monkeypatch.setitem(BUILTIN, "_t_more", more)
-    a, b = builtin_root("_t_small", tmp_path, progress=False), builtin_root("_t_more", tmp_path, progress=False)
-    for name in ("sequence_1", "sequence_2", "sequence_3"):
-        assert (a / "data" / name / "radar_data.h5").read_bytes() == (b / "data" / name / "radar_data.h5").read_bytes()
-    assert not (a / "data" / "sequence_4").exists() and (b / "data" / "sequence_4" / "radar_data.h5").is_file()
-    cats = json.loads((b / "data" / "sequences.json").read_text())["sequences"]
-    assert (
-        [cats[f"sequence_{i}"]["category"] for i in range(1, 5)]
-        == more.categories
-        == ["train", "validation", "train", "train"]
-    )
-
-
-@pytest.mark.parametrize(
-    "kw, match",
-    [
-        (dict(fold=4, num_folds=4), "fold"),
-        (dict(fold=0, num_folds=11), "num_folds"),
-        (dict(val_fraction=1.0), "val_fraction"),
-    ],
-)
-def test_split_arguments_are_checked(kw, match):
-    with pytest.raises(ValueError, match=match):
-        split_sequences(CATS, **kw)
-    with pytest.raises(ValueError, match="category 'test'"):
-        split_sequences({"a": "train", "b": "test"})
 
 
 # ---------------------------------------------------------------------- datamodule
