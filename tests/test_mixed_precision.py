@@ -4,7 +4,8 @@ The fused parts run in the weights' float32 under autocast: the EdgeConvs
 (:func:`radar_pyg.nn.blocks._fused_edge_conv`: its a_i + b_j cancels to the offsets, its edge
 statistics need sparse products, which have no bfloat16 kernel), the Feature Fusion Blocks
 (:class:`radar_pyg.nn.FeatureFusionBlock`: its fused filter cancels to the local coordinates)
-and Point-GNN's fused max (:class:`radar_pyg.nn.pointgnn.PointGNNLayer`); the other linear
+Point-GNN's fused max (:class:`radar_pyg.nn.pointgnn.PointGNNLayer`) and RadGT's feature
+alignment product (:class:`radar_pyg.nn.radgt.FeatureAlignmentBlock`); the other linear
 layers run in bfloat16. Checked against the same model in float32 (every point-wise model's
 evaluation; the training step where it follows float32 closely), and by a whole fit.
 """
@@ -38,8 +39,9 @@ MODELS = {  # name -> (model, its training step checked against float32: decisio
         True,
     ),
     "radgt_no_gfsm": (lambda: RadGT(IN, C, gfsm=False, **TINY_RADGT), True),
-    # training under bf16 deviates more here (gradient cosine 0.78-0.99 on these tiny models, the
-    # shared MLPs' BatchNorm on batch statistics in bfloat16): their evaluation is checked
+    # training under bf16 deviates more here (gradient cosine 0.78-0.99 on these tiny models);
+    # running any one of their modules in float32 does not lift it to 0.99 (bfloat16's rounding
+    # spread over all their layers, no single cancelling part): their evaluation is checked
     "radgt": (lambda: RadGT(IN, C, **TINY_RADGT), False),
     "radgt_no_tsm": (lambda: RadGT(IN, C, tsm=False, **TINY_RADGT), False),
     "pointngcnn": (lambda: PointNGCNN(IN, C, conv_channels=(8, 8, 12), head_channels=(16, 12), dropout=0.0), False),
@@ -79,6 +81,20 @@ def test_training_step_under_bf16_autocast_follows_float32(name):
         evaluated = model.eval()(batch).float()
     reference_eval = reference.eval()(batch)
     assert (evaluated - reference_eval).abs().max() <= 0.05 * reference_eval.abs().max()
+
+
+def test_feature_alignment_keeps_the_float32_features_under_autocast():
+    """RadGT's FAB starts as the identity (A_b = I): under bf16 autocast its output is still the
+    float32 input bit for bit, not the input rounded to bfloat16's three digits, which the
+    Feature Fusion Blocks' graph filters would take neighbour differences of."""
+    torch.manual_seed(0)
+    model = RadGT(IN, C, **TINY_RADGT).train()
+    batch = windows([60, 45], seed=3)
+    x = batch.x.float() * 37.0 + 0.123  # digits bfloat16 does not hold
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        out = model.fab(x, batch.batch, 2, batch.edge_index, None, True)
+    assert out.dtype == torch.float32 and torch.equal(out, x)
+    assert not torch.equal(x.bfloat16().float(), x)  # what the product in bfloat16 gave
 
 
 def test_fit_with_bf16_mixed_precision_scores_every_detection(tiny):

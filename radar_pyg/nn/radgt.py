@@ -82,16 +82,22 @@ class FeatureAlignmentBlock(nn.Module):
         h = self.mlp(_edge_conv(self.edge, x, batch, num_windows, edge_index, None, fused))
         delta = self.transform(self.fc(_pool(h, batch, num_windows, n, "max")))
         eye = torch.eye(self.channels, dtype=x.dtype, device=x.device)
-        return eye + delta.view(-1, self.channels, self.channels)
+        return eye + delta.view(-1, self.channels, self.channels).to(x.dtype)  # I + delta in x's dtype
 
     def forward(self, x, batch, num_windows, edge_index, n=None, fused=True) -> Tensor:
         """``x [N, F] -> x' [N, F]``."""
         if edge_index is None:
             raise ValueError("FeatureAlignmentBlock: the batch has no edge_index; add the RadiusGraph transform")
         a = self.matrices(x, batch, num_windows, edge_index, n, fused)
-        if n is not None:
-            return torch.bmm(x.view(num_windows, n, -1), a).view_as(x)
-        return torch.bmm(x.unsqueeze(1), a.index_select(0, batch)).squeeze(1)
+        # mixed precision (autocast): x A_b in the input's float32; in bfloat16 the product, ~x
+        # while A_b ~ I, would round every feature to three digits (a standardised position of 5
+        # to ~0.02, 0.4 m on sim-default), and the Feature Fusion Blocks' graph filters take
+        # neighbour differences of them (L h = D h - W h over 1 m); tests/test_mixed_precision.py
+        with torch.autocast(x.device.type, enabled=False):
+            a = a.to(x.dtype)
+            if n is not None:
+                return torch.bmm(x.view(num_windows, n, -1), a).view_as(x)
+            return torch.bmm(x.unsqueeze(1), a.index_select(0, batch)).squeeze(1)
 
     def extra_repr(self) -> str:
         edge, mlp, fc = self.widths
