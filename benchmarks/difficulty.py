@@ -21,7 +21,7 @@ of thesis Table A.2 (``nuscenes_thesis``), and STATIC is their None (the points 
 baselines (class-balanced training makes them call too many static detections movers):
 a seeded quarter of the train sequences (at least 2) is held out, a classifier fitted on
 the rest, and the threshold t of "STATIC when P(static) >= t, else the most likely mover"
-chosen on the held-out sequences by F1-macro from :data:`STATIC_GRID`
+chosen on the held-out sequences by F1-macro from ``_operating_point.STATIC_GRID``
 (:func:`choose_static_threshold`); the classifier fitted on all train sequences is then
 scored on the validation sequences at argmax and at that t. The validation sequences are
 never used to choose t.
@@ -53,13 +53,21 @@ from scipy.spatial import cKDTree
 from radar_pyg.classes import NUSCENES_THESIS, RADARSCENES_BENCHMARK
 from radar_pyg.io.radarscenes import RadarScenesRoot, iter_windows
 
-CLASS_NAMES = RADARSCENES_BENCHMARK.names
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _operating_point import (  # noqa: E402  (re-exported: upper_bound.py and the tests use difficulty.*)
+    CLASS_NAMES,
+    SHORT_NAMES,
+    STATIC,
+    choose_static_threshold,
+    format_matrix,
+    score,
+    scores,
+    static_decision,
+    validated_operating_point,
+)
+
 POINT_FEATURES = ("rcs", "vr_compensated", "range")
 NEIGHBOUR_FEATURES = ("count", "rcs_mean", "rcs_std", "vr_mean", "vr_std", "abs_vr_mean", "extent")
-STATIC = 5
-STATIC_GRID = (None, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
-"""Candidate operating points of the STATIC decision: ``None`` is argmax, a number t means
-STATIC when P(static) >= t, else the most likely other class."""
 
 
 def window_features(fields: dict, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -187,43 +195,6 @@ def fit_classifier(xtr, ytr, seed: int, max_train_per_class: int, sample_weight=
     return clf
 
 
-def score(yva, pred, labels=None):
-    """F1-macro, per-class F1 and the row-normalised confusion matrix of ``pred`` against
-    ``yva`` over ``labels`` (default: the 6 benchmark classes)."""
-    from sklearn.metrics import confusion_matrix, f1_score
-
-    labels = list(range(len(CLASS_NAMES))) if labels is None else list(labels)
-    f1 = f1_score(yva, pred, labels=labels, average="macro", zero_division=0)
-    per_class = f1_score(yva, pred, labels=labels, average=None, zero_division=0)
-    cm = confusion_matrix(yva, pred, labels=labels).astype(np.float64)
-    cm = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
-    return float(f1), per_class.tolist(), cm
-
-
-def static_decision(proba: np.ndarray, classes: np.ndarray, t: float | None, static: int = STATIC) -> np.ndarray:
-    """Class per row of ``proba`` (columns: ``classes``): argmax if ``t`` is None, else
-    ``static`` when its probability is >= ``t`` and the most likely other class otherwise."""
-    classes = np.asarray(classes)
-    if t is None:
-        return classes[proba.argmax(axis=1)]
-    col = list(classes).index(static)
-    others = proba.copy()
-    others[:, col] = -np.inf
-    return np.where(proba[:, col] >= t, static, classes[others.argmax(axis=1)])
-
-
-def choose_static_threshold(
-    proba: np.ndarray, classes: np.ndarray, y: np.ndarray, grid=STATIC_GRID, static: int = STATIC
-) -> tuple[float | None, list[dict]]:
-    """The operating point of ``grid`` with the highest F1-macro of
-    :func:`static_decision` against ``y`` (over the classes present in ``y``; ties: the
-    earlier grid entry), and every candidate's ``{"t", "f1_macro"}``."""
-    labels = np.unique(y)
-    table = [{"t": t, "f1_macro": score(y, static_decision(proba, classes, t, static), labels)[0]} for t in grid]
-    best = max(range(len(table)), key=lambda i: (table[i]["f1_macro"], -i))
-    return table[best]["t"], table
-
-
 def holdout_sequences(n_sequences: int, seed: int, fraction: float = 0.25, minimum: int = 2) -> np.ndarray:
     """Sorted indices of a seeded ``fraction`` (at least ``minimum``, at most all but one)
     of ``n_sequences`` sequences, held out to choose the operating point."""
@@ -231,11 +202,6 @@ def holdout_sequences(n_sequences: int, seed: int, fraction: float = 0.25, minim
         raise ValueError(f"need at least {minimum + 1} train sequences to hold {minimum} out, got {n_sequences}")
     k = min(max(minimum, round(fraction * n_sequences)), n_sequences - 1)
     return np.sort(np.random.default_rng(seed).choice(n_sequences, k, replace=False))
-
-
-def _scores(y, pred, labels=None) -> dict:
-    f1, per, cm = score(y, pred, labels)
-    return {"f1_macro": f1, "f1_per_class": per, "confusion": cm.tolist()}
 
 
 def static_operating_point(
@@ -263,37 +229,8 @@ def static_operating_point(
         "fit_class_counts": np.bincount(ytr[~is_held], minlength=c).tolist(),
         "selection": table,
         "chosen_t": t,
-        "argmax": _scores(yva, static_decision(proba, clf_all.classes_, None, static), labels),
-        "chosen": _scores(yva, static_decision(proba, clf_all.classes_, t, static), labels),
-    }
-
-
-SHORT_NAMES = ("car", "ped", "group", "2-wheel", "large", "static")
-
-
-def format_matrix(cm: np.ndarray, short: tuple[str, ...] = SHORT_NAMES) -> str:
-    """A row-normalised confusion matrix as a Markdown table (rows: true, columns: predicted)."""
-    lines = ["| true \\ pred | " + " | ".join(short) + " |", "|---" * (len(short) + 1) + "|"]
-    for name, row in zip(short, cm):
-        lines.append(f"| {name} | " + " | ".join(f"{100 * v:.1f}" for v in row) + " |")
-    return "\n".join(lines)
-
-
-def validated_operating_point(clf, xval, yval, xva, yva, val_names, static: int = STATIC, labels=None) -> dict:
-    """Choose the STATIC threshold of ``clf`` (fitted on all train sequences) on the models'
-    validation sequences ``xval, yval``; score it on the test (``"validation"``) sequences."""
-    t, table = choose_static_threshold(clf.predict_proba(xval), clf.classes_, yval, static=static)
-    proba = clf.predict_proba(xva)
-    return {
-        "held_out_sequences": list(val_names),
-        "held_out_class_counts": np.bincount(
-            yval, minlength=len(CLASS_NAMES) if labels is None else len(labels)
-        ).tolist(),
-        "fit_class_counts": None,
-        "selection": table,
-        "chosen_t": t,
-        "argmax": _scores(yva, static_decision(proba, clf.classes_, None, static), labels),
-        "chosen": _scores(yva, static_decision(proba, clf.classes_, t, static), labels),
+        "argmax": scores(yva, static_decision(proba, clf_all.classes_, None, static), labels),
+        "chosen": scores(yva, static_decision(proba, clf_all.classes_, t, static), labels),
     }
 
 

@@ -1,4 +1,5 @@
-"""The STATIC operating point of benchmarks/difficulty.py on constructed probabilities."""
+"""The STATIC operating point of benchmarks/difficulty.py (benchmarks/_operating_point.py) on
+constructed probabilities."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 difficulty = importlib.import_module("difficulty")
+operating_point = importlib.import_module("_operating_point")
 
 CLASSES = np.array([0, 1, 5])  # car, pedestrian, STATIC
 
@@ -27,19 +29,19 @@ def _case():
 
 def test_static_decision():
     proba, _ = _case()
-    assert difficulty.static_decision(proba, CLASSES, None)[:3].tolist() == [0, 0, 0]  # argmax, first max
-    assert difficulty.static_decision(proba, CLASSES, 0.2).tolist() == [5] * 20 + [0] * 5 + [1] * 5
-    assert difficulty.static_decision(proba, CLASSES, 0.1).tolist() == [5] * 30
-    assert difficulty.static_decision(proba, CLASSES, 0.3)[20:].tolist() == [0] * 5 + [1] * 5
+    assert operating_point.static_decision(proba, CLASSES, None)[:3].tolist() == [0, 0, 0]  # argmax, first max
+    assert operating_point.static_decision(proba, CLASSES, 0.2).tolist() == [5] * 20 + [0] * 5 + [1] * 5
+    assert operating_point.static_decision(proba, CLASSES, 0.1).tolist() == [5] * 30
+    assert operating_point.static_decision(proba, CLASSES, 0.3)[20:].tolist() == [0] * 5 + [1] * 5
     # below t, STATIC is never chosen, even where it is the most likely class
-    assert difficulty.static_decision(np.array([[0.35, 0.2, 0.45]]), CLASSES, 0.5).tolist() == [0]
+    assert operating_point.static_decision(np.array([[0.35, 0.2, 0.45]]), CLASSES, 0.5).tolist() == [0]
 
 
 def test_choose_static_threshold_finds_the_right_t():
     proba, y = _case()
-    t, table = difficulty.choose_static_threshold(proba, CLASSES, y)
+    t, table = operating_point.choose_static_threshold(proba, CLASSES, y)
     assert t == 0.2
-    assert [r["t"] for r in table] == list(difficulty.STATIC_GRID)
+    assert [r["t"] for r in table] == list(operating_point.STATIC_GRID)
     f1 = {r["t"]: r["f1_macro"] for r in table}
     assert f1[0.2] == pytest.approx(1.0)
     assert max(v for k, v in f1.items() if k != 0.2) < 1.0
@@ -49,7 +51,7 @@ def test_choose_static_threshold_keeps_argmax_when_calibrated():
     """Argmax is right on every row and so is t = 0.5: the tie goes to the earlier grid entry."""
     proba = np.array([[0.1, 0.1, 0.8]] * 10 + [[0.6, 0.05, 0.35]] * 3 + [[0.05, 0.6, 0.35]] * 3)
     y = np.array([5] * 10 + [0] * 3 + [1] * 3)
-    t, table = difficulty.choose_static_threshold(proba, CLASSES, y)
+    t, table = operating_point.choose_static_threshold(proba, CLASSES, y)
     assert t is None
     assert table[0]["f1_macro"] == pytest.approx(1.0)
 
