@@ -1,6 +1,7 @@
 """Training and evaluation cost of an experiment config on this machine.
 
-    python benchmarks/train.py --config experiments/radar_dgcnn.yaml [--steps 6] [--bf16] [CLI overrides ...]
+    python benchmarks/train.py --config experiments/radar_dgcnn.yaml [--steps 6] [--bf16] [--profile ROWS] \\
+        [CLI overrides ...]
 
 Builds the data module and the model exactly as ``python -m radar_pyg.fit`` does (the same
 ``RadarCLI``, so every ``--data.*`` / ``--model.*`` / ``--run.threads`` override works),
@@ -59,6 +60,14 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--bf16", action="store_true", help="training steps under CPU autocast to bfloat16 (bf16-mixed)"
     )
+    parser.add_argument(
+        "--profile",
+        type=int,
+        default=0,
+        metavar="ROWS",
+        help="also profile the timed training steps (torch.profiler, CPU) and print the ROWS operators "
+        "with the most self CPU time, by input shape, to stderr",
+    )
     known, overrides = parser.parse_known_args(argv)
     import warnings
 
@@ -92,6 +101,16 @@ def main(argv: list[str] | None = None) -> dict:
         if i:
             times.append(time.perf_counter() - start)
     train_s = sum(times) / len(times) if times else math.nan
+    if known.profile > 0:  # the same steps again under the profiler (its overhead is not in train_s)
+        from torch.profiler import ProfilerActivity, profile
+
+        with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+            for batch in train_batches[1:]:
+                _train_step(module, optimizer, batch, known.bf16)
+        table = prof.key_averages(group_by_input_shape=True).table(
+            sort_by="self_cpu_time_total", row_limit=known.profile, max_name_column_width=28, max_shapes_column_width=60
+        )
+        print(f"{len(train_batches) - 1} training steps under torch.profiler:\n{table}", file=sys.stderr)
 
     if dm.in_memory:  # the epochs after the first: every training window already held
         for i in range(len(train_set)):
