@@ -115,3 +115,21 @@ def test_test_with_no_trained_run_is_a_clear_error(tiny, capsys):
     with pytest.raises(SystemExit):
         RadarCLI(args=["test", "--config", tiny["config"], "--run.name", "never", "--ckpt_path", "best"])
     assert "no checkpoints/best*.ckpt in any run of 'never'" in capsys.readouterr().err
+
+
+def test_two_fits_in_the_same_second_write_to_folders_of_their_own(tiny, cli_env, monkeypatch):
+    """The timestamp is the folder name. Two processes started together both plan it before
+    either has made it (emulated: planning sees no existing folder); the second to claim it
+    takes <stamp>-2 instead of writing into the first one's folder."""
+    from radar_pyg.run import run_dir as run_dir_module
+
+    monkeypatch.setattr(run_dir_module.time, "strftime", lambda fmt, *a: "20261225-000000")
+    monkeypatch.setattr(
+        run_dir_module, "new_version", lambda root, name, suffix="", stamp=None: (stamp or "20261225-000000") + suffix
+    )
+    short = ("--trainer.max_epochs", "1", "--trainer.limit_train_batches", "1", "--run.test_after_fit", "false")
+    first = fit(tiny, "samesecond", *short)
+    second = fit(tiny, "samesecond", *short)
+    assert Path(first.run_dir).name == "20261225-000000" and Path(second.run_dir).name == "20261225-000000-2"
+    for cli in (first, second):  # each wrote its own checkpoint into its own folder
+        assert (Path(cli.run_dir) / "checkpoints" / "last.ckpt").is_file()

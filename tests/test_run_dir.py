@@ -11,10 +11,12 @@ import pytest
 from radar_pyg.run.run_dir import (
     RunFolderError,
     RunPlan,
+    claim_run_dir,
     experiment_name,
     latest_run,
     new_version,
     plan_run,
+    release_run_dir,
     run_of_checkpoint,
 )
 
@@ -68,6 +70,32 @@ def test_plan_new_fit_and_new_test_folders(tmp_path):
     assert Path(fit.run_dir).parent == tmp_path / "e" and not Path(fit.run_dir).name.endswith("-fit")
     assert plan_run("validate", str(tmp_path), "e").run_dir.endswith("-validate")
     assert not (tmp_path / "e").exists()  # planning creates nothing
+
+
+def test_runs_planned_in_the_same_second_claim_folders_of_their_own(tmp_path):
+    """Two processes that plan in the same second plan the same name (nothing exists yet);
+    claiming makes each folder with os.mkdir, so the second gets <stamp>-2, the third -3."""
+    plan = plan_run("fit", str(tmp_path), "e")
+    stamp = plan.stamp
+    assert stamp is not None and Path(plan.run_dir).name == stamp and not (tmp_path / "e").exists()
+    claimed = [claim_run_dir(plan) for _ in range(3)]  # three processes with the same plan
+    assert [Path(c).name for c in claimed] == [stamp, f"{stamp}-2", f"{stamp}-3"]
+    assert all(Path(c).is_dir() and not any(Path(c).iterdir()) for c in claimed)
+    given = RunPlan(str(tmp_path / "e" / "mine"), "e")  # a given version: made if missing, reused
+    assert claim_run_dir(given) == claim_run_dir(given) == given.run_dir and Path(given.run_dir).is_dir()
+
+
+def test_release_removes_only_empty_folders(tmp_path):
+    run = tmp_path / "e" / "v1"
+    run.mkdir(parents=True)
+    release_run_dir(str(run))
+    assert not (tmp_path / "e").exists()  # the run folder, then its empty experiment folder
+    keep, other = tmp_path / "e" / "v2", tmp_path / "e" / "v3"
+    (keep / "checkpoints").mkdir(parents=True)
+    other.mkdir()
+    release_run_dir(str(keep))
+    release_run_dir(str(other))
+    assert keep.is_dir() and not other.exists() and (tmp_path / "e").is_dir()  # written to: kept
 
 
 def test_plan_fit_resume_last(tmp_path):

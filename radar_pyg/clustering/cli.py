@@ -96,7 +96,7 @@ def run(cfg, argv: list[str]) -> dict:
     from radar_pyg.clustering import cluster_split, sequences_of_split
     from radar_pyg.clustering.classifiers import class_weight_dict, make_pipeline, predict_with_confidence
     from radar_pyg.clustering.scoring import detection_predictions, score, write_cluster_reports
-    from radar_pyg.run.run_dir import experiment_name, plan_run
+    from radar_pyg.run.run_dir import claim_run_dir, experiment_name, plan_run
 
     started = time.monotonic()
     parser = build_parser()
@@ -104,9 +104,9 @@ def run(cfg, argv: list[str]) -> dict:
     dm, clusterer, classifier = init.data, init.clustering, _with_seed(init.classifier, cfg.seed)
     name = experiment_name(cfg.run.name, [str(c) for c in (cfg.get("config") or [])], "cluster")
     plan = plan_run("fit", cfg.run.root, name, cfg.run.version)
-    os.makedirs(plan.run_dir, exist_ok=True)
-    say(f"run folder: {plan.run_dir}")
-    parser.save(cfg, os.path.join(plan.run_dir, "config.yaml"), overwrite=True, skip_validation=True, multifile=False)
+    run_dir = claim_run_dir(plan)  # a new folder of its own, even beside a run started the same second
+    say(f"run folder: {run_dir}")
+    parser.save(cfg, os.path.join(run_dir, "config.yaml"), overwrite=True, skip_validation=True, multifile=False)
     dm.prepare_data()
     dm.setup()
     velocity = dm.velocity
@@ -132,7 +132,7 @@ def run(cfg, argv: list[str]) -> dict:
     model.fit(inputs["train"], train.label)
     fit_s = time.monotonic() - t0
     say(f"fitted {type(classifier).__name__} on {train.num_clusters} train clusters in {format_elapsed(fit_s)}")
-    with open(os.path.join(plan.run_dir, "model.pkl"), "wb") as fh:
+    with open(os.path.join(run_dir, "model.pkl"), "wb") as fh:
         pickle.dump(model, fh)
     static = dm.static_class
     val_doc: dict[str, Any] = {}
@@ -156,7 +156,7 @@ def run(cfg, argv: list[str]) -> dict:
         sequence, _, index = cfg.run.bev_window.rpartition(":")
         bev = (sequence, int(index))
     doc = write_cluster_reports(
-        plan.run_dir,
+        run_dir,
         test,
         pred,
         dm.class_names,
@@ -179,7 +179,7 @@ def run(cfg, argv: list[str]) -> dict:
     print_scores(doc)
     pc = doc["per_cluster"]
     say(f"  per cluster ({pc['count']} test clusters): F1-macro {pc['f1_macro']:.4f}, accuracy {pc['accuracy']:.4f}")
-    say(f"run folder: {plan.run_dir}")
+    say(f"run folder: {run_dir}")
     say(f"elapsed: {format_elapsed(time.monotonic() - started)}")
     return doc
 

@@ -48,7 +48,14 @@ from radar_pyg.run.config_errors import parse_error_line, value_error_line
 from radar_pyg.run.console import fail, format_elapsed, say
 from radar_pyg.run.csv_logger import RunCSVLogger
 from radar_pyg.run.resume import TrimMetricsOnResume
-from radar_pyg.run.run_dir import RUN_DIR_ENV, RunFolderError, experiment_name, plan_run
+from radar_pyg.run.run_dir import (
+    RUN_DIR_ENV,
+    RunFolderError,
+    claim_run_dir,
+    experiment_name,
+    plan_run,
+    release_run_dir,
+)
 from radar_pyg.run.test_reports import TestReports, print_scores
 from radar_pyg.run.writers import PredictionsWriter
 
@@ -197,22 +204,31 @@ class RadarCLI(LightningCLI):
             fail(str(error))
         if plan.note:
             say(plan.note)
+        run_dir = plan.run_dir
+        if inherited is None:  # made now, a new one atomically: two runs never share a folder
+            run_dir = claim_run_dir(plan)
+            self._claimed_run_dir = run_dir if plan.stamp is not None else None
         if cfg.get("ckpt_path"):
             cfg.ckpt_path = plan.ckpt_path
         if cfg.checkpoint.dirpath is None:
-            cfg.checkpoint.dirpath = os.path.join(plan.run_dir, "checkpoints")
+            cfg.checkpoint.dirpath = os.path.join(run_dir, "checkpoints")
         if inherited is None:
-            os.environ[RUN_DIR_ENV] = plan.run_dir  # inherited by the DDP workers Lightning launches
+            os.environ[RUN_DIR_ENV] = run_dir  # inherited by the DDP workers Lightning launches
             self._exported_run_dir = True
-        self.run_dir, self.experiment = plan.run_dir, plan.experiment
-        self.reports = TestReports(plan.run_dir, plan.experiment, sub, cfg.run.bev_window)
+        self.run_dir, self.experiment = run_dir, plan.experiment
+        self.reports = TestReports(run_dir, plan.experiment, sub, cfg.run.bev_window)
 
     def instantiate_classes(self) -> None:
-        """Instantiate data, model and trainer; a bad argument value is a one-line ``error:`` (exit 2)."""
+        """Instantiate data, model and trainer; a bad argument value is a one-line ``error:`` (exit 2).
+        A new run folder made for this command is removed again if that fails before it holds anything."""
         try:
             super().instantiate_classes()
-        except ValueError as error:  # jsonargparse wraps the class's own ValueError: report that one
-            cause, chain = error, error
+        except BaseException as error:
+            if getattr(self, "_claimed_run_dir", None):
+                release_run_dir(self._claimed_run_dir)
+            if not isinstance(error, ValueError):
+                raise
+            cause, chain = error, error  # jsonargparse wraps the class's own ValueError: report that one
             while chain is not None:
                 if isinstance(chain, ValueError):
                     cause = chain

@@ -9,10 +9,14 @@ A run folder is ``<root>/<experiment>/<version>/`` with ``checkpoints/`` inside.
 * ``fit --ckpt_path <run>/checkpoints/X.ckpt``: that checkpoint's run (resume in place);
 * otherwise a new timestamped folder (``<stamp>`` for fit, ``<stamp>-<subcommand>`` else).
 
+:func:`claim_run_dir` then creates the folder; a new one atomically, so that two runs started
+in the same second never share one (the second takes ``<stamp>-2``).
+
 ``--ckpt_path last`` / ``best`` become a file: on fit the run's own ``last.ckpt``; on
 validate / test / predict the newest ``last.ckpt`` / ``best*.ckpt`` of the experiment.
 A name that finds nothing, or a path that is no file, is a :class:`RunFolderError`
-whose one-line message names the option and the fix. Nothing here creates a folder.
+whose one-line message names the option and the fix. Nothing here but :func:`claim_run_dir`
+creates a folder.
 """
 
 from __future__ import annotations
@@ -43,12 +47,15 @@ class RunPlan:
         experiment: the experiment name (the run folder's parent).
         ckpt_path: the checkpoint file to load (``None``: start from scratch).
         note: a message for the user (e.g. "nothing to resume"), or ``None``.
+        stamp: for a new timestamped folder, its name before any ``-2``, ``-3`` ... (what
+            :func:`claim_run_dir` counts on from); ``None``: a given or existing folder.
     """
 
     run_dir: str
     experiment: str
     ckpt_path: Optional[str] = None
     note: Optional[str] = None
+    stamp: Optional[str] = None
 
 
 def experiment_name(
@@ -76,14 +83,51 @@ def run_of_checkpoint(path: str) -> Optional[str]:
     return str(parent.parent) if parent.name == "checkpoints" else None
 
 
+def _versions(stamp: str):
+    """``stamp``, ``stamp-2``, ``stamp-3`` ..."""
+    yield stamp
+    n = 2
+    while True:
+        yield f"{stamp}-{n}"
+        n += 1
+
+
 def new_version(root: str, name: str, suffix: str = "", stamp: Optional[str] = None) -> str:
     """A version name not yet under ``root/name``: ``<stamp><suffix>``, then ``-2``, ``-3`` ..."""
     stamp = (stamp or time.strftime("%Y%m%d-%H%M%S")) + suffix
-    version, n = stamp, 1
-    while os.path.exists(os.path.join(root, name, version)):
-        n += 1
-        version = f"{stamp}-{n}"
-    return version
+    return next(v for v in _versions(stamp) if not os.path.exists(os.path.join(root, name, v)))
+
+
+def claim_run_dir(plan: RunPlan) -> str:
+    """Create the run folder of ``plan`` and return it.
+
+    A given or existing folder (``plan.stamp`` None) is made if missing. A new one is made with
+    ``os.mkdir``, which fails if the folder exists, so it belongs to this process alone: when
+    another run made it since the plan (two runs started in the same second), the next free
+    name of ``plan.stamp``, ``-2``, ``-3`` ..., is taken instead."""
+    if plan.stamp is None:
+        os.makedirs(plan.run_dir, exist_ok=True)
+        return plan.run_dir
+    parent = os.path.dirname(plan.run_dir)
+    os.makedirs(parent, exist_ok=True)
+    for version in _versions(plan.stamp):
+        path = os.path.join(parent, version)
+        try:
+            os.mkdir(path)
+        except FileExistsError:
+            continue
+        return path
+    raise AssertionError("unreachable")  # _versions never ends
+
+
+def release_run_dir(run_dir: str) -> None:
+    """Remove ``run_dir`` if it is still empty (a command that failed before writing), and its
+    experiment folder if that is empty then; a folder with anything in it is left as it is."""
+    for path in (run_dir, os.path.dirname(run_dir)):
+        try:
+            os.rmdir(path)
+        except OSError:  # not empty (or gone): keep it, and its parent
+            return
 
 
 def newest_checkpoint(run_dir: str, pattern: str) -> Optional[str]:
@@ -117,9 +161,11 @@ def plan_run(
             )
     elif run_dir is None and subcommand == "fit" and ckpt_path:
         run_dir = run_of_checkpoint(ckpt_path)
+    stamp = None
     if run_dir is None:
         suffix = "" if subcommand == "fit" else f"-{subcommand}"
-        run_dir = os.path.join(root, experiment, new_version(root, experiment, suffix))
+        stamp = time.strftime("%Y%m%d-%H%M%S") + suffix
+        run_dir = os.path.join(root, experiment, new_version(root, experiment, stamp=stamp))
     checkpoint = ckpt_path
     if ckpt_path in NAMED_CHECKPOINTS:
         pattern = NAMED_CHECKPOINTS[ckpt_path]
@@ -135,4 +181,4 @@ def plan_run(
             f"--ckpt_path {ckpt_path}: no such checkpoint file; "
             "pass a .ckpt path, or 'last' / 'best' for the newest run of the experiment"
         )
-    return RunPlan(run_dir=run_dir, experiment=experiment, ckpt_path=checkpoint, note=note)
+    return RunPlan(run_dir=run_dir, experiment=experiment, ckpt_path=checkpoint, note=note, stamp=stamp)
