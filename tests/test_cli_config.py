@@ -133,3 +133,9 @@ def test_two_fits_in_the_same_second_write_to_folders_of_their_own(tiny, cli_env
     assert Path(first.run_dir).name == "20261225-000000" and Path(second.run_dir).name == "20261225-000000-2"
     for cli in (first, second):  # each wrote its own checkpoint into its own folder
         assert (Path(cli.run_dir) / "checkpoints" / "last.ckpt").is_file()
+
+
+def test_a_bad_value_leaves_no_folder_with_a_given_version_either(tiny, capsys):
+    with pytest.raises(SystemExit):
+        fit(tiny, "badversion", "--run.version", "mine", "--data.init_args.num_points", "-5")
+    assert not (tiny["runs"] / "badversion").exists()

@@ -205,9 +205,9 @@ class RadarCLI(LightningCLI):
         if plan.note:
             say(plan.note)
         run_dir = plan.run_dir
-        if inherited is None:  # made now, a new one atomically: two runs never share a folder
-            run_dir = claim_run_dir(plan)
-            self._claimed_run_dir = run_dir if plan.stamp is not None else None
+        if inherited is None and plan.stamp is not None:  # a new folder: made now, atomically, so
+            run_dir = claim_run_dir(plan)  # two runs started in the same second never share one
+            self._claimed_run_dir = run_dir  # (a given or resumed folder is made with the trainer)
         if cfg.get("ckpt_path"):
             cfg.ckpt_path = plan.ckpt_path
         if cfg.checkpoint.dirpath is None:
