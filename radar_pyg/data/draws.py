@@ -49,8 +49,8 @@ def apply_draws(window, transforms: Sequence[Callable]) -> list:
     tensors in place, the contract of PyG's ``BaseTransform`` (whose ``__call__`` itself
     transforms ``copy.copy(data)``), which FixedPoints, RadiusGraph and AssembleFeatures keep
     (``tests/test_eval_draws.py`` checks the window is unchanged). A deep copy
-    (``Data.clone()``) for each draw cost 35-60 ms of CPU time per window of four draws,
-    most of the selection's time (docs/benchmarks.md, "Streaming a drive")."""
+    (``Data.clone()``) for each draw, as before, was most of the selection's time
+    (docs/benchmarks.md, "Streaming a drive")."""
     return [tf(copy.copy(window)) for tf in transforms]
 
 
