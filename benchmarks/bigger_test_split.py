@@ -99,13 +99,15 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    val = spec.val_names
+    val = ",".join(spec.val_names)  # empty for a built-in without validation drives: val_fraction then
+    model_val = f" --data.init_args.val_sequences '[{val}]'" if val else ""
+    baseline_val = f" --val-sequences {val}" if val else ""
     print(f"wrote {args.out}: {args.builtin}'s training drives + {args.sequences} test drives of seed {args.seed}")
     print(
         f"  python -m radar_pyg.test --config experiments/radar_dgcnn.yaml --ckpt_path RUN/checkpoints/last.ckpt \\\n"
-        f"      --data.init_args.root {args.out} --data.init_args.val_sequences '[{','.join(val)}]'"
+        f"      --data.init_args.root {args.out}{model_val}"
     )
-    print(f"  python benchmarks/difficulty.py --root {args.out} --static-threshold --val-sequences {','.join(val)}")
+    print(f"  python benchmarks/difficulty.py --root {args.out} --static-threshold{baseline_val}")
     return 0
 
 

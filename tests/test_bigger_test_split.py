@@ -76,3 +76,16 @@ def test_bad_input_is_one_line_and_writes_nothing(source, tmp_path, monkeypatch,
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_the_command_on_a_built_in_dataset(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("RADAR_PYG_CACHE", str(tmp_path / "cache"))  # sim-tiny is made there
+    out = tmp_path / "tiny-bigger"
+    assert bigger.main(["--builtin", "sim-tiny", "--out", str(out), "--sequences", "1", "--duration", "1"]) == 0
+    printed = capsys.readouterr().out
+    index = read_index(out)
+    assert [name for name, entry in index.items() if entry["category"] == "validation"] == ["sequence_101"]
+    assert all((out / "data" / name).is_symlink() for name, entry in index.items() if entry["category"] == "train")
+    # sim-tiny has no validation drives (a val_fraction share): the printed commands name none
+    assert f"--data.init_args.root {out}\n" in printed and "val_sequences" not in printed
+    assert f"difficulty.py --root {out} --static-threshold\n" in printed
