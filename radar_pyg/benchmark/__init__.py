@@ -5,7 +5,8 @@
 * :mod:`radar_pyg.benchmark.methods` -- a method is a config run by an entry point; ``--data``;
 * :mod:`radar_pyg.benchmark.jobs` -- one job (method, fold, seed): its command, folder, state;
 * :mod:`radar_pyg.benchmark.launchers` -- local processes or submitit (SLURM);
-* :mod:`radar_pyg.benchmark.runner` -- the run: checks, manifest, resume, progress;
+* :mod:`radar_pyg.benchmark.runner` -- the run: checks, manifest, resume;
+* :mod:`radar_pyg.benchmark.progress` -- the progress display: grid, time so far, estimate left;
 * :mod:`radar_pyg.benchmark.manifest` -- ``manifest.json``: settings, machine, code, jobs;
 * :mod:`radar_pyg.benchmark.collect` -- the per-run results.json files, read back;
 * :mod:`radar_pyg.benchmark.tables` -- Tables 5.1/5.3, 5.2, 5.4, 8 and the paired comparison;
