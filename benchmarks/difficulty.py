@@ -50,11 +50,15 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from radar_pyg.classes import NUSCENES_THESIS, RADARSCENES_BENCHMARK
-from radar_pyg.io.radarscenes import RadarScenesRoot, iter_windows
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _operating_point import (  # noqa: E402  (re-exported: upper_bound.py and the tests use difficulty.*)
+from _baseline_data import (  # noqa: E402, F401  (re-exported: _objects.py uses difficulty.split_windows)
+    Source,
+    open_source,
+    split_names,
+    split_windows,
+    write_baseline_predictions,
+)
+from _operating_point import (  # noqa: E402, F401  (re-exported: upper_bound.py and the tests use difficulty.*)
     CLASS_NAMES,
     SHORT_NAMES,
     STATIC,
@@ -100,57 +104,6 @@ def window_features(fields: dict, radius: float) -> tuple[np.ndarray, np.ndarray
     )
     neigh = np.stack([cnt, mean(rcs), std(rcs), mean(vr), std(vr), mean(np.abs(vr)), extent], axis=1)
     return point, neigh
-
-
-class Source:
-    """The sequences, windows and classes of a RadarScenes root or a nuScenes dataroot."""
-
-    def __init__(self, root: Path):
-        from radar_pyg.data.sources import NUSCENES, detect_source, static_class
-
-        src = detect_source(root, "sim-default")
-        self.root, self.nuscenes = Path(root), None
-        if src.format == NUSCENES:
-            from radar_pyg.io.nuscenes import NuScenesRoot
-
-            self.nuscenes = NuScenesRoot(src.root, src.version)
-        self.mapping = NUSCENES_THESIS if self.nuscenes is not None else RADARSCENES_BENCHMARK
-        self.class_names, self.static = list(self.mapping.names), static_class(self.mapping)
-        self.short_names = [n.lower()[:7] for n in self.class_names] if self.nuscenes else list(SHORT_NAMES)
-
-    def sequences(self, category: str) -> list[str]:
-        if self.nuscenes is None:
-            return RadarScenesRoot(self.root).sequences(category)
-        return self.nuscenes.scenes({"train": "train", "validation": "val"}[category])
-
-    def windows(self, name: str):
-        if self.nuscenes is None:
-            return iter_windows(self.root, name, window_ms=500)
-        from radar_pyg.io import nuscenes
-
-        return nuscenes.iter_windows(self.nuscenes, name, window_ms=500, mapping=self.mapping)
-
-
-def open_source(root) -> Source:
-    return root if isinstance(root, Source) else Source(root)
-
-
-def split_windows(root: Path, category: str):
-    """Every 500 ms window (non-overlapping: each detection once) of the sequences of ``category``."""
-    src = open_source(root)
-    for name in src.sequences(category):
-        yield from src.windows(name)
-
-
-def split_names(root: Path, category: str, exclude=(), only=None) -> list[str]:
-    """The sequences of ``category`` in ``RadarScenesRoot`` order, without ``exclude``, or
-    only those in ``only``; an ``only`` / ``exclude`` name not in the category is an error."""
-    names = open_source(root).sequences(category)
-    for given in (exclude, only or ()):
-        missing = [n for n in given if n not in names]
-        if missing:
-            raise ValueError(f"{root}: sequence '{missing[0]}' is not a '{category}' sequence; check --val-sequences")
-    return [n for n in names if n not in set(exclude) and (only is None or n in set(only))]
 
 
 def load_split(root: Path, category: str, radius: float, with_sequence: bool = False, exclude=(), only=None):
@@ -254,6 +207,7 @@ def run(
     static_threshold: bool = False,
     val_sequences=(),
     neighbour_features=NEIGHBOUR_FEATURES,
+    predictions: bool = False,
 ) -> dict:
     """Both baselines on ``root``; returns F1-macro, per-class F1, confusion matrices, counts.
 
@@ -263,7 +217,11 @@ def run(
     ``static_threshold``: also each baseline's operating point (key
     ``"static_operating_point"``; its argmax scores are the baseline's own): chosen on
     ``val_sequences`` when given (:func:`validated_operating_point`; they are then not
-    trained on), else on held-out train sequences (:func:`static_operating_point`)."""
+    trained on), else on held-out train sequences (:func:`static_operating_point`).
+
+    ``predictions``: also each baseline's class per test detection (``res[key]["predictions"]``,
+    an int array in :func:`load_split` order): at the chosen threshold with
+    ``static_threshold``, else at argmax; not JSON."""
     columns = neighbour_columns(neighbour_features)
     val_sequences, src = list(val_sequences or ()), open_source(root)
     labels, static = list(range(len(src.class_names))), src.static
@@ -298,6 +256,10 @@ def run(
             res[key]["static_operating_point"] = static_operating_point(
                 xtr, ytr, seq, xva, yva, seed, max_train_per_class, clf_all=clf, static=static, labels=labels
             )
+        if predictions:
+            op = res[key].get("static_operating_point")
+            t = None if op is None else op["chosen_t"]
+            res[key]["predictions"] = static_decision(clf.predict_proba(xva), clf.classes_, t, static)
     return res
 
 
@@ -331,6 +293,12 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated subset of the neighbourhood statistics that (b) sees (an ablation; default: all)",
     )
     ap.add_argument("--json", type=Path, help="also write the numbers to this file")
+    ap.add_argument(
+        "--predictions",
+        type=Path,
+        help="also write DIR/point.csv and DIR/neighbourhood.csv: each test detection's class (at the chosen "
+        "STATIC threshold with --static-threshold, else argmax), the columns of a run's predictions.csv",
+    )
     args = ap.parse_args(argv)
     try:
         neighbour_columns(args.neighbour_features)
@@ -362,7 +330,10 @@ def main(argv: list[str] | None = None) -> int:
             static_threshold=args.static_threshold,
             val_sequences=val_sequences,
             neighbour_features=args.neighbour_features,
+            predictions=args.predictions is not None,
         )
+        if args.predictions is not None:
+            write_baseline_predictions(args.predictions, root, res)
     res["seconds"] = {"simulate": round(t_sim, 1), "total": round(time.time() - t0, 1)}
     print(f"(b) sees the neighbourhood statistics {','.join(res['neighbour_features'])} within {args.radius} m")
     print(

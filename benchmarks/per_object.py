@@ -1,0 +1,170 @@
+"""Recall per fine label and per object: where predictions of several methods differ.
+
+    python benchmarks/per_object.py --root ROOT NAME=RUN/predictions.csv [NAME=...] [--objects "Large Vehicle"]
+
+Each ``NAME=PATH`` is a ``predictions.csv`` of ``ROOT``'s test split (category "validation"):
+a run's (``python -m radar_pyg.test`` / ``fit``) or a difficulty baseline's
+(``benchmarks/difficulty.py --predictions DIR``). Files given under the same NAME are seeds of
+one method, shown as mean [min, max]. Every file must hold each test detection once (joined
+by ``uuid`` to the root's windows, the classes of ``radarscenes_benchmark``), or the script
+stops with a one-line error naming the file.
+
+Printed (Markdown):
+
+1. per fine RadarScenes label (``label_id``) of the road-user classes: the detection recall
+   of each method, the objects and detections behind it;
+2. per true class: the share of its detections each method gives each class;
+3. per class: objects, mean object recall and the share of objects with recall < 0.2;
+4. with ``--objects CLASS``: one row per object of that class (detections, recall each).
+
+An object is a ``track_id`` of one drive (sequence), over all its windows (the count of
+docs/learning.md's tracks); detections without a track id count in 1-2 only.
+RadarScenes roots only (the fine labels and tracks are RadarScenes fields).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from radar_pyg.classes import RADARSCENES_BENCHMARK, RadarScenesLabel
+from radar_pyg.io.radarscenes import RadarScenesRoot, iter_windows
+from radar_pyg.reports import read_predictions_csv
+
+PROG = "per_object"
+NAMES = list(RADARSCENES_BENCHMARK.names)
+STATIC = NAMES.index("STATIC")
+MISSED = 0.2
+"""An object whose recall is below this counts as missed."""
+
+
+def load_truth(root: Path) -> dict[str, np.ndarray]:
+    """Per test detection of ``root`` (every 500 ms window of its "validation" sequences):
+    ``uuid``, ``y`` (class of ``radarscenes_benchmark``), ``fine`` (``label_id``) and ``object``
+    (``"<sequence>/<track_id>"``, ``""`` without a track id)."""
+    cols = {k: [] for k in ("uuid", "y", "fine", "object")}
+    for name in RadarScenesRoot(root).sequences("validation"):
+        for w in iter_windows(root, name, window_ms=500, mapping=RADARSCENES_BENCHMARK):
+            f = w.fields
+            track = np.asarray(f["track_id"], dtype=str)
+            cols["uuid"].append(np.asarray(f["uuid"], dtype=str)), cols["y"].append(f["class_id"])
+            cols["fine"].append(f["label_id"])
+            cols["object"].append(np.where(track == "", "", np.char.add(name + "/", track)))
+    if not cols["uuid"]:
+        raise ValueError(f"{root}: no test ('validation') sequence with detections")
+    return {k: np.concatenate(v) for k, v in cols.items()}
+
+
+def align(truth: dict, path: Path) -> np.ndarray:
+    """The class ``pred_id`` of ``path`` for each detection of ``truth`` (joined by uuid)."""
+    p = read_predictions_csv(path)
+    if p["uuid"].size != p["pred_id"].size or (p["uuid"] == "").any():
+        raise ValueError(f"{path}: rows without a uuid; write it with a radar_pyg run or difficulty.py --predictions")
+    index = {u: i for i, u in enumerate(truth["uuid"])}
+    at = np.fromiter((index.get(u, -1) for u in p["uuid"]), dtype=np.int64, count=p["uuid"].size)
+    if (at < 0).any():
+        raise ValueError(
+            f"{path}: detection {p['uuid'][at < 0][0]} is not in the root's test split; give the root of the run"
+        )
+    if at.size != truth["uuid"].size or np.unique(at).size != at.size:
+        raise ValueError(
+            f"{path}: {np.unique(at).size} distinct of {at.size} rows for the root's {truth['uuid'].size} test "
+            "detections; each detection must be there once"
+        )
+    if (p["true_id"] >= 0).any() and not np.array_equal(p["true_id"], truth["y"][at]):
+        raise ValueError(f"{path}: true_id differs from the root's classes (another mapping or root?)")
+    pred = np.empty(at.size, dtype=np.int64)
+    pred[at] = p["pred_id"]
+    return pred
+
+
+def object_recall(truth: dict, preds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(objects, class, detections, recall [methods, objects])`` of the non-STATIC tracked objects."""
+    keep = (truth["object"] != "") & (truth["y"] != STATIC)
+    objects, inv = np.unique(truth["object"][keep], return_inverse=True)
+    n = np.bincount(inv, minlength=objects.size)
+    cls = np.zeros(objects.size, dtype=np.int64)
+    cls[inv] = truth["y"][keep]
+    hit = preds[:, keep] == truth["y"][keep]
+    recall = np.stack([np.bincount(inv, weights=h, minlength=objects.size) / n for h in hit])
+    return objects, cls, n, recall
+
+
+def _cell(values: np.ndarray) -> str:
+    return f"{values[0]:.2f}" if values.size == 1 else f"{values.mean():.2f} [{values.min():.2f}, {values.max():.2f}]"
+
+
+def report(truth: dict, methods: dict[str, np.ndarray], objects_of: str | None = None) -> str:
+    """The Markdown tables of the module docstring; ``methods``: name -> ``[seeds, detections]``."""
+    names = list(methods)
+    head = " | ".join(f"{m} ({len(methods[m])})" for m in names)
+    out = [f"| fine label | objects | detections | {head} |", "|---|---|---|" + "---|" * len(names)]
+    for lab in np.unique(truth["fine"][truth["y"] != STATIC]):
+        s = (truth["fine"] == lab) & (truth["y"] != STATIC)
+        n_obj = np.unique(truth["object"][s & (truth["object"] != "")]).size
+        cells = " | ".join(_cell((methods[m][:, s] == truth["y"][s]).mean(1)) for m in names)
+        out.append(f"| {RadarScenesLabel(int(lab)).name} | {n_obj} | {int(s.sum())} | {cells} |")
+    out += ["", "| true class | method | " + " | ".join(NAMES) + " |", "|---|---|" + "---|" * len(NAMES)]
+    for c in range(len(NAMES)):
+        s = truth["y"] == c
+        if c == STATIC or not s.any():
+            continue
+        for m in names:
+            share = np.mean([np.bincount(p[s], minlength=len(NAMES)) / s.sum() for p in methods[m]], axis=0)
+            out.append(f"| {NAMES[c]} | {m} | " + " | ".join(f"{v:.2f}" for v in share) + " |")
+    stacked = np.concatenate([methods[m] for m in names])
+    objs, cls, n, rec = object_recall(truth, stacked)
+    split = np.cumsum([len(methods[m]) for m in names])[:-1]
+    per = dict(zip(names, np.split(rec, split)))
+    out += [
+        "",
+        f"| class | objects | {' | '.join(f'{m}: object recall' for m in names)} | "
+        f"{' | '.join(f'{m}: missed (< {MISSED})' for m in names)} |",
+        "|---|---|" + "---|" * 2 * len(names),
+    ]
+    for c in np.unique(cls):
+        s = cls == c
+        rc = " | ".join(_cell(per[m][:, s].mean(1)) for m in names)
+        ms = " | ".join(_cell((per[m][:, s] < MISSED).mean(1)) for m in names)
+        out.append(f"| {NAMES[c]} | {int(s.sum())} | {rc} | {ms} |")
+    if objects_of is not None:
+        c = NAMES.index(objects_of)
+        fine = {o: lab for o, lab in zip(truth["object"], truth["fine"])}
+        out += ["", f"| {NAMES[c]} object | fine label | detections | {head} |", "|---|---|---|" + "---|" * len(names)]
+        for i in np.flatnonzero(cls == c)[np.argsort(n[cls == c], kind="stable")]:
+            cells = " | ".join(_cell(per[m][:, i]) for m in names)
+            out.append(f"| {objs[i]} | {RadarScenesLabel(int(fine[objs[i]])).name} | {int(n[i])} | {cells} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", required=True, type=Path, help="the RadarScenes root the predictions are of")
+    ap.add_argument("predictions", nargs="+", help="NAME=PATH of a predictions.csv (the same NAME: seeds)")
+    ap.add_argument("--objects", help=f"also one row per object of this class (one of {NAMES[:STATIC]})")
+    args = ap.parse_args(argv)
+    if args.objects is not None and args.objects not in NAMES[:STATIC]:
+        print(f"{PROG}: --objects {args.objects!r}: give one of {NAMES[:STATIC]}", file=sys.stderr)
+        return 2
+    pairs = [p.partition("=") for p in args.predictions]
+    bad = [p for p, (_, eq, path) in zip(args.predictions, pairs) if not eq or not path]
+    if bad:
+        print(f"{PROG}: {bad[0]!r}: give NAME=PATH (e.g. radar_dgcnn=RUN/predictions.csv)", file=sys.stderr)
+        return 2
+    try:
+        truth = load_truth(args.root)
+        methods: dict[str, list] = {}
+        for name, _, path in pairs:
+            methods.setdefault(name, []).append(align(truth, Path(path)))
+    except (ValueError, OSError) as err:
+        print(f"{PROG}: {err}", file=sys.stderr)
+        return 2
+    print(report(truth, {m: np.stack(v) for m, v in methods.items()}, args.objects))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
