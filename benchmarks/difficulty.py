@@ -26,6 +26,10 @@ chosen on the held-out sequences by F1-macro from ``_operating_point.STATIC_GRID
 scored on the validation sequences at argmax and at that t. The validation sequences are
 never used to choose t.
 
+``--predictions DIR`` writes each baseline's class per test detection (at the chosen threshold
+with ``--static-threshold``) as ``DIR/point.csv`` and ``DIR/neighbourhood.csv``, the columns of a
+run's predictions.csv, for ``benchmarks/per_object.py``.
+
 ``--val-sequences`` names train sequences that are the models' validation split (default
 with ``--builtin``: the built-in dataset's validation drives, e.g. sequence_17 ... 20 of
 sim-default, :attr:`radar_pyg.data.builtin.SimSpec.val_names`). They are left out of the
@@ -35,6 +39,7 @@ sequences (the one that is scored), as a model picks its checkpoint on them.
 
     python benchmarks/difficulty.py [--root DIR | --builtin sim-default | --sequences 16 --duration 30 --seed 0]
         [--static-threshold] [--val-sequences sequence_17,sequence_18] [--neighbour-features count,extent]
+        [--json FILE] [--predictions DIR]
     python benchmarks/difficulty.py --builtin sim-nuscenes-default [--static-threshold]
 """
 
