@@ -15,7 +15,8 @@ Printed (Markdown):
    of each method, the objects and detections behind it;
 2. per true class: the share of its detections each method gives each class;
 3. per class: objects, mean object recall and the share of objects with recall < 0.2;
-4. with ``--objects CLASS``: one row per object of that class (detections, recall each).
+4. with ``--objects CLASS``: one row per object of that class (its detections, mean
+   ``|vr_compensated|`` and range over them, the recall of each method).
 
 An object is a ``track_id`` of one drive (sequence), over all its windows (the count of
 docs/learning.md's tracks); detections without a track id count in 1-2 only.
@@ -43,9 +44,10 @@ MISSED = 0.2
 
 def load_truth(root: Path) -> dict[str, np.ndarray]:
     """Per test detection of ``root`` (every 500 ms window of its "validation" sequences):
-    ``uuid``, ``y`` (class of ``radarscenes_benchmark``), ``fine`` (``label_id``) and ``object``
-    (``"<sequence>/<track_id>"``, ``""`` without a track id)."""
-    cols = {k: [] for k in ("uuid", "y", "fine", "object")}
+    ``uuid``, ``y`` (class of ``radarscenes_benchmark``), ``fine`` (``label_id``), ``object``
+    (``"<sequence>/<track_id>"``, ``""`` without a track id), ``speed`` (``|vr_compensated|``,
+    m/s) and ``range`` (m, from the car in the window's frame)."""
+    cols = {k: [] for k in ("uuid", "y", "fine", "object", "speed", "range")}
     for name in RadarScenesRoot(root).sequences("validation"):
         for w in iter_windows(root, name, window_ms=500, mapping=RADARSCENES_BENCHMARK):
             f = w.fields
@@ -53,6 +55,7 @@ def load_truth(root: Path) -> dict[str, np.ndarray]:
             cols["uuid"].append(np.asarray(f["uuid"], dtype=str)), cols["y"].append(f["class_id"])
             cols["fine"].append(f["label_id"])
             cols["object"].append(np.where(track == "", "", np.char.add(name + "/", track)))
+            cols["speed"].append(np.abs(f["vr_compensated"])), cols["range"].append(np.hypot(f["x"], f["y"]))
     if not cols["uuid"]:
         raise ValueError(f"{root}: no test ('validation') sequence with detections")
     return {k: np.concatenate(v) for k, v in cols.items()}
@@ -81,16 +84,20 @@ def align(truth: dict, path: Path) -> np.ndarray:
     return pred
 
 
-def object_recall(truth: dict, preds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(objects, class, detections, recall [methods, objects])`` of the non-STATIC tracked objects."""
+def object_recall(truth: dict, preds: np.ndarray) -> dict[str, np.ndarray]:
+    """Per non-STATIC tracked object: ``object``, ``cls``, ``fine``, ``n`` (detections), mean
+    ``speed`` and ``range`` over them, and ``recall`` ``[methods, objects]`` of ``preds``."""
     keep = (truth["object"] != "") & (truth["y"] != STATIC)
     objects, inv = np.unique(truth["object"][keep], return_inverse=True)
-    n = np.bincount(inv, minlength=objects.size)
-    cls = np.zeros(objects.size, dtype=np.int64)
-    cls[inv] = truth["y"][keep]
+    out = {"object": objects, "n": np.bincount(inv, minlength=objects.size)}
+    for key in ("cls", "fine"):
+        out[key] = np.zeros(objects.size, dtype=np.int64)
+        out[key][inv] = truth["y" if key == "cls" else "fine"][keep]
+    for key in ("speed", "range"):
+        out[key] = np.bincount(inv, weights=truth[key][keep], minlength=objects.size) / out["n"]
     hit = preds[:, keep] == truth["y"][keep]
-    recall = np.stack([np.bincount(inv, weights=h, minlength=objects.size) / n for h in hit])
-    return objects, cls, n, recall
+    out["recall"] = np.stack([np.bincount(inv, weights=h, minlength=objects.size) / out["n"] for h in hit])
+    return out
 
 
 def _cell(values: np.ndarray) -> str:
@@ -116,9 +123,10 @@ def report(truth: dict, methods: dict[str, np.ndarray], objects_of: str | None =
             share = np.mean([np.bincount(p[s], minlength=len(NAMES)) / s.sum() for p in methods[m]], axis=0)
             out.append(f"| {NAMES[c]} | {m} | " + " | ".join(f"{v:.2f}" for v in share) + " |")
     stacked = np.concatenate([methods[m] for m in names])
-    objs, cls, n, rec = object_recall(truth, stacked)
+    obj = object_recall(truth, stacked)
+    cls, n = obj["cls"], obj["n"]
     split = np.cumsum([len(methods[m]) for m in names])[:-1]
-    per = dict(zip(names, np.split(rec, split)))
+    per = dict(zip(names, np.split(obj["recall"], split)))
     out += [
         "",
         f"| class | objects | {' | '.join(f'{m}: object recall' for m in names)} | "
@@ -132,11 +140,17 @@ def report(truth: dict, methods: dict[str, np.ndarray], objects_of: str | None =
         out.append(f"| {NAMES[c]} | {int(s.sum())} | {rc} | {ms} |")
     if objects_of is not None:
         c = NAMES.index(objects_of)
-        fine = {o: lab for o, lab in zip(truth["object"], truth["fine"])}
-        out += ["", f"| {NAMES[c]} object | fine label | detections | {head} |", "|---|---|---|" + "---|" * len(names)]
+        out += [
+            "",
+            f"| {NAMES[c]} object | fine label | detections | mean abs(v_r) (m/s) | mean range (m) | {head} |",
+            "|---|---|---|---|---|" + "---|" * len(names),
+        ]
         for i in np.flatnonzero(cls == c)[np.argsort(n[cls == c], kind="stable")]:
             cells = " | ".join(_cell(per[m][:, i]) for m in names)
-            out.append(f"| {objs[i]} | {RadarScenesLabel(int(fine[objs[i]])).name} | {int(n[i])} | {cells} |")
+            out.append(
+                f"| {obj['object'][i]} | {RadarScenesLabel(int(obj['fine'][i])).name} | {int(n[i])} | "
+                f"{obj['speed'][i]:.1f} | {obj['range'][i]:.1f} | {cells} |"
+            )
     return "\n".join(out)
 
 

@@ -54,13 +54,15 @@ def _table(text: str, first: str) -> dict[str, list[str]]:
 def test_report_against_counts_made_here(root, tmp_path, capsys):
     truth = per_object.load_truth(root)
     # brute force over the windows: the tracked non-static objects of each drive, per fine label
-    objects, fine_objects = {}, {}
+    objects, fine_objects, speeds = {}, {}, {}
     for name in RadarScenesRoot(root).sequences("validation"):
         for w in iter_windows(root, name, window_ms=500):
-            for track, cls, fine in zip(w.fields["track_id"], w.fields["class_id"], w.fields["label_id"]):
+            f = w.fields
+            for track, cls, fine, vr in zip(f["track_id"], f["class_id"], f["label_id"], f["vr_compensated"]):
                 if track and cls != per_object.STATIC:
                     objects.setdefault(int(cls), set()).add((name, track))
                     fine_objects.setdefault(int(fine), set()).add((name, track))
+                    speeds.setdefault(f"{name}/{track}", []).append(abs(float(vr)))
     assert len(objects) >= 2  # at least two road-user classes with tracks
     y = truth["y"]
     rng = np.random.default_rng(0)
@@ -84,7 +86,9 @@ def test_report_against_counts_made_here(root, tmp_path, capsys):
         assert int(row[0]) == len(objs)
         assert row[1:] == (["1.00", "1.00", "0.00", "0.00"] if cls == 0 else ["1.00", "0.00", "0.00", "1.00"])
     cars = _table(text, "CAR object")
-    assert len(cars) == len(objects[0]) and all(r[0][2:] == ["1.00", "1.00"] for r in cars.values())
+    assert len(cars) == len(objects[0]) and all(r[0][4:] == ["1.00", "1.00"] for r in cars.values())
+    for key, rows in cars.items():  # detections and mean |v_r| of each car, against the loop above
+        assert int(rows[0][1]) == len(speeds[key]) and rows[0][2] == f"{np.mean(speeds[key]):.1f}"
 
 
 def test_seeds_of_one_method_are_mean_min_max(root, tmp_path, capsys):
