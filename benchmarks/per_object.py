@@ -61,12 +61,13 @@ def load_truth(root: Path) -> dict[str, np.ndarray]:
     return {k: np.concatenate(v) for k, v in cols.items()}
 
 
-def align(truth: dict, path: Path) -> np.ndarray:
-    """The class ``pred_id`` of ``path`` for each detection of ``truth`` (joined by uuid)."""
+def align(truth: dict, path: Path, index: dict[str, int] | None = None) -> np.ndarray:
+    """The class ``pred_id`` of ``path`` for each detection of ``truth`` (joined by uuid;
+    ``index``: uuid -> row of ``truth``, built here when not given)."""
     p = read_predictions_csv(path)
     if p["uuid"].size != p["pred_id"].size or (p["uuid"] == "").any():
         raise ValueError(f"{path}: rows without a uuid; write it with a radar_pyg run or difficulty.py --predictions")
-    index = {u: i for i, u in enumerate(truth["uuid"])}
+    index = {u: i for i, u in enumerate(truth["uuid"])} if index is None else index
     at = np.fromiter((index.get(u, -1) for u in p["uuid"]), dtype=np.int64, count=p["uuid"].size)
     if (at < 0).any():
         raise ValueError(
@@ -170,9 +171,10 @@ def main(argv=None) -> int:
         return 2
     try:
         truth = load_truth(args.root)
+        index = {u: i for i, u in enumerate(truth["uuid"])}
         methods: dict[str, list] = {}
         for name, _, path in pairs:
-            methods.setdefault(name, []).append(align(truth, Path(path)))
+            methods.setdefault(name, []).append(align(truth, Path(path), index))
     except (ValueError, OSError) as err:
         print(f"{PROG}: {err}", file=sys.stderr)
         return 2
