@@ -309,6 +309,8 @@ def main(argv: list[str] | None = None) -> int:
         neighbour_columns(args.neighbour_features)
     except ValueError as err:
         ap.error(str(err))
+    if args.predictions is not None and args.predictions.exists() and not args.predictions.is_dir():
+        ap.error(f"--predictions {args.predictions}: a file, not a folder; give a folder for the two csv files")
     val_sequences = [v for v in (args.val_sequences or "").split(",") if v]
     if args.val_sequences is None and args.builtin and args.root is None:
         from radar_pyg.data.builtin import BUILTIN

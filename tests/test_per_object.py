@@ -148,6 +148,9 @@ def test_one_line_errors(root, tmp_path, capsys):
     assert per_object.main(["--root", str(tmp_path / "nowhere"), f"m={cases['true_id differs']}"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "nowhere" in err and "not found" in err
+    with pytest.raises(SystemExit):  # checked before anything is fitted
+        difficulty.main(["--root", str(root), "--predictions", cases["true_id differs"]])
+    assert "a file, not a folder" in capsys.readouterr().err
     assert per_object.main(["--root", str(root), "just-a-path.csv"]) == 2
     assert "give NAME=PATH" in capsys.readouterr().err
     assert per_object.main(["--root", str(root), "m=x.csv", "--objects", "Bus"]) == 2
