@@ -1,6 +1,7 @@
 """Recall per fine label and per object: where predictions of several methods differ.
 
     python benchmarks/per_object.py --root ROOT NAME=RUN/predictions.csv [NAME=...] [--objects "Large Vehicle"]
+    python benchmarks/per_object.py --root ROOT --split train --objects "Large Vehicle"
 
 Each ``NAME=PATH`` is a ``predictions.csv`` of ``ROOT``'s test split (category "validation"):
 a run's (``python -m radar_pyg.test`` / ``fit``) or a difficulty baseline's
@@ -19,7 +20,11 @@ Printed (Markdown):
    ``|vr_compensated|`` and range over them, the recall of each method).
 
 An object is a ``track_id`` of one drive (sequence), over all its windows (the count of
-docs/learning.md's tracks); detections without a track id count in 1-2 only.
+docs/learning.md's tracks); detections without a track id count in 1-2 only. With no
+prediction file the tables list what the split holds (objects and detections) without
+method columns; ``--split train`` / ``val`` (the root's "train" sequences without / only
+those of ``--val-sequences``, the models' validation drives) is for that only, since every
+prediction file is of the test split.
 RadarScenes roots only (the fine labels and tracks are RadarScenes fields).
 """
 
@@ -42,13 +47,20 @@ MISSED = 0.2
 """An object whose recall is below this counts as missed."""
 
 
-def load_truth(root: Path) -> dict[str, np.ndarray]:
-    """Per test detection of ``root`` (every 500 ms window of its "validation" sequences):
+def load_truth(root: Path, category: str = "validation", exclude=(), only=None) -> dict[str, np.ndarray]:
+    """Per detection of ``root``'s ``category`` (every 500 ms window of those sequences, less
+    ``exclude``, or of ``only`` among them when given):
     ``uuid``, ``y`` (class of ``radarscenes_benchmark``), ``fine`` (``label_id``), ``object``
     (``"<sequence>/<track_id>"``, ``""`` without a track id), ``speed`` (``|vr_compensated|``,
     m/s) and ``range`` (m, from the car in the window's frame)."""
     cols = {k: [] for k in ("uuid", "y", "fine", "object", "speed", "range")}
-    for name in RadarScenesRoot(root).sequences("validation"):
+    names = RadarScenesRoot(root).sequences(category)
+    unknown = sorted(set(exclude) - set(names)) if only is None else sorted(set(only) - set(names))
+    if unknown:
+        raise ValueError(f"{root}: {unknown[0]} is not a {category!r} sequence; check --val-sequences")
+    for name in names:
+        if name in exclude or (only is not None and name not in only):
+            continue
         for w in iter_windows(root, name, window_ms=500, mapping=RADARSCENES_BENCHMARK):
             f = w.fields
             track = np.asarray(f["track_id"], dtype=str)
@@ -57,7 +69,7 @@ def load_truth(root: Path) -> dict[str, np.ndarray]:
             cols["object"].append(np.where(track == "", "", np.char.add(name + "/", track)))
             cols["speed"].append(np.abs(f["vr_compensated"])), cols["range"].append(np.hypot(f["x"], f["y"]))
     if not cols["uuid"]:
-        raise ValueError(f"{root}: no test ('validation') sequence with detections")
+        raise ValueError(f"{root}: no {category!r} sequence with detections")
     return {k: np.concatenate(v) for k, v in cols.items()}
 
 
@@ -97,7 +109,11 @@ def object_recall(truth: dict, preds: np.ndarray) -> dict[str, np.ndarray]:
     for key in ("speed", "range"):
         out[key] = np.bincount(inv, weights=truth[key][keep], minlength=objects.size) / out["n"]
     hit = preds[:, keep] == truth["y"][keep]
-    out["recall"] = np.stack([np.bincount(inv, weights=h, minlength=objects.size) / out["n"] for h in hit])
+    out["recall"] = (
+        np.stack([np.bincount(inv, weights=h, minlength=objects.size) / out["n"] for h in hit])
+        if len(hit)
+        else np.zeros((0, objects.size))
+    )
     return out
 
 
@@ -108,49 +124,51 @@ def _cell(values: np.ndarray) -> str:
 def report(truth: dict, methods: dict[str, np.ndarray], objects_of: str | None = None) -> str:
     """The Markdown tables of the module docstring; ``methods``: name -> ``[seeds, detections]``."""
     names = list(methods)
-    head = " | ".join(f"{m} ({len(methods[m])})" for m in names)
-    out = [f"| fine label | objects | detections | {head} |", "|---|---|---|" + "---|" * len(names)]
+    head = "".join(f" {m} ({len(methods[m])}) |" for m in names)
+    out = [f"| fine label | objects | detections |{head}", "|---|---|---|" + "---|" * len(names)]
     for lab in np.unique(truth["fine"][truth["y"] != STATIC]):
         s = (truth["fine"] == lab) & (truth["y"] != STATIC)
         n_obj = np.unique(truth["object"][s & (truth["object"] != "")]).size
-        cells = " | ".join(_cell((methods[m][:, s] == truth["y"][s]).mean(1)) for m in names)
-        out.append(f"| {RadarScenesLabel(int(lab)).name} | {n_obj} | {int(s.sum())} | {cells} |")
-    out += ["", "| true class | method | " + " | ".join(NAMES) + " |", "|---|---|" + "---|" * len(NAMES)]
-    for c in range(len(NAMES)):
+        cells = "".join(f" {_cell((methods[m][:, s] == truth['y'][s]).mean(1))} |" for m in names)
+        out.append(f"| {RadarScenesLabel(int(lab)).name} | {n_obj} | {int(s.sum())} |{cells}")
+    if names:
+        out += ["", "| true class | method | " + " | ".join(NAMES) + " |", "|---|---|" + "---|" * len(NAMES)]
+    for c in range(len(NAMES) if names else 0):
         s = truth["y"] == c
         if c == STATIC or not s.any():
             continue
         for m in names:
             share = np.mean([np.bincount(p[s], minlength=len(NAMES)) / s.sum() for p in methods[m]], axis=0)
             out.append(f"| {NAMES[c]} | {m} | " + " | ".join(f"{v:.2f}" for v in share) + " |")
-    stacked = np.concatenate([methods[m] for m in names])
+    stacked = np.concatenate([methods[m] for m in names]) if names else np.zeros((0, truth["y"].size), np.int64)
     obj = object_recall(truth, stacked)
     cls, n = obj["cls"], obj["n"]
     split = np.cumsum([len(methods[m]) for m in names])[:-1]
     per = dict(zip(names, np.split(obj["recall"], split)))
     out += [
         "",
-        f"| class | objects | {' | '.join(f'{m}: object recall' for m in names)} | "
-        f"{' | '.join(f'{m}: missed (< {MISSED})' for m in names)} |",
+        "| class | objects |"
+        + "".join(f" {m}: object recall |" for m in names)
+        + "".join(f" {m}: missed (< {MISSED}) |" for m in names),
         "|---|---|" + "---|" * 2 * len(names),
     ]
     for c in np.unique(cls):
         s = cls == c
-        rc = " | ".join(_cell(per[m][:, s].mean(1)) for m in names)
-        ms = " | ".join(_cell((per[m][:, s] < MISSED).mean(1)) for m in names)
-        out.append(f"| {NAMES[c]} | {int(s.sum())} | {rc} | {ms} |")
+        rc = "".join(f" {_cell(per[m][:, s].mean(1))} |" for m in names)
+        ms = "".join(f" {_cell((per[m][:, s] < MISSED).mean(1))} |" for m in names)
+        out.append(f"| {NAMES[c]} | {int(s.sum())} |{rc}{ms}")
     if objects_of is not None:
         c = NAMES.index(objects_of)
         out += [
             "",
-            f"| {NAMES[c]} object | fine label | detections | mean abs(v_r) (m/s) | mean range (m) | {head} |",
+            f"| {NAMES[c]} object | fine label | detections | mean abs(v_r) (m/s) | mean range (m) |{head}",
             "|---|---|---|---|---|" + "---|" * len(names),
         ]
         for i in np.flatnonzero(cls == c)[np.argsort(n[cls == c], kind="stable")]:
-            cells = " | ".join(_cell(per[m][:, i]) for m in names)
+            cells = "".join(f" {_cell(per[m][:, i])} |" for m in names)
             out.append(
                 f"| {obj['object'][i]} | {RadarScenesLabel(int(obj['fine'][i])).name} | {int(n[i])} | "
-                f"{obj['speed'][i]:.1f} | {obj['range'][i]:.1f} | {cells} |"
+                f"{obj['speed'][i]:.1f} | {obj['range'][i]:.1f} |{cells}"
             )
     return "\n".join(out)
 
@@ -158,9 +176,26 @@ def report(truth: dict, methods: dict[str, np.ndarray], objects_of: str | None =
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", required=True, type=Path, help="the RadarScenes root the predictions are of")
-    ap.add_argument("predictions", nargs="+", help="NAME=PATH of a predictions.csv (the same NAME: seeds)")
+    ap.add_argument("predictions", nargs="*", help="NAME=PATH of a predictions.csv (the same NAME: seeds)")
     ap.add_argument("--objects", help=f"also one row per object of this class (one of {NAMES[:STATIC]})")
+    ap.add_argument(
+        "--split",
+        choices=("test", "train", "val"),
+        default="test",
+        help="the sequences listed (train, val: no predictions)",
+    )
+    ap.add_argument("--val-sequences", default="", help="comma-separated train sequences of the validation split")
     args = ap.parse_args(argv)
+    if args.split != "test" and args.predictions:
+        print(
+            f"{PROG}: --split {args.split}: prediction files are of the test split; drop them or --split",
+            file=sys.stderr,
+        )
+        return 2
+    val = [s for s in args.val_sequences.split(",") if s]
+    if args.split == "val" and not val:
+        print(f"{PROG}: --split val: name the validation drives with --val-sequences", file=sys.stderr)
+        return 2
     if args.objects is not None and args.objects not in NAMES[:STATIC]:
         print(f"{PROG}: --objects {args.objects!r}: give one of {NAMES[:STATIC]}", file=sys.stderr)
         return 2
@@ -170,7 +205,10 @@ def main(argv=None) -> int:
         print(f"{PROG}: {bad[0]!r}: give NAME=PATH (e.g. radar_dgcnn=RUN/predictions.csv)", file=sys.stderr)
         return 2
     try:
-        truth = load_truth(args.root)
+        if args.split == "test":
+            truth = load_truth(args.root)
+        else:
+            truth = load_truth(args.root, "train", **({"only": val} if args.split == "val" else {"exclude": val}))
         index = {u: i for i, u in enumerate(truth["uuid"])}
         methods: dict[str, list] = {}
         for name, _, path in pairs:

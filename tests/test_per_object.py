@@ -91,6 +91,32 @@ def test_report_against_counts_made_here(root, tmp_path, capsys):
         assert int(rows[0][1]) == len(speeds[key]) and rows[0][2] == f"{np.mean(speeds[key]):.1f}"
 
 
+def test_split_listing_without_predictions(root, capsys):
+    train = RadarScenesRoot(root).sequences("train")
+    assert len(train) >= 2
+    val = train[:1]
+    for split, names in (("train", train[1:]), ("val", val)):
+        objects = {}  # brute force: the tracked non-static objects of these drives and their detections
+        for name in names:
+            for w in iter_windows(root, name, window_ms=500):
+                f = w.fields
+                for track, cls in zip(f["track_id"], f["class_id"]):
+                    if track and cls != per_object.STATIC:
+                        objects.setdefault(int(cls), {}).setdefault(f"{name}/{track}", 0)
+                        objects[int(cls)][f"{name}/{track}"] += 1
+        cls = max(objects, key=lambda c: len(objects[c]))
+        name = per_object.NAMES[cls]
+        argv = ["--root", str(root), "--split", split, "--val-sequences", ",".join(val), "--objects", name]
+        assert per_object.main(argv) == 0
+        text = capsys.readouterr().out
+        assert "true class" not in text  # no method, no confusion table
+        assert {k: int(r[0][0]) for k, r in _table(text, "class").items()} == {
+            per_object.NAMES[c]: len(o) for c, o in objects.items()
+        }
+        rows = _table(text, f"{name} object")
+        assert {k: int(r[0][1]) for k, r in rows.items()} == objects[cls]
+
+
 def test_seeds_of_one_method_are_mean_min_max(root, tmp_path, capsys):
     truth = per_object.load_truth(root)
     y = truth["y"]
@@ -155,3 +181,11 @@ def test_one_line_errors(root, tmp_path, capsys):
     assert "give NAME=PATH" in capsys.readouterr().err
     assert per_object.main(["--root", str(root), "m=x.csv", "--objects", "Bus"]) == 2
     assert "--objects 'Bus'" in capsys.readouterr().err
+    for argv, message in (
+        (["--split", "train", "m=x.csv"], "prediction files are of the test split"),
+        (["--split", "val"], "name the validation drives with --val-sequences"),
+        (["--split", "val", "--val-sequences", "sequence_99"], "sequence_99 is not a 'train' sequence"),
+    ):
+        assert per_object.main(["--root", str(root), *argv]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err, (message, err)
