@@ -75,13 +75,15 @@ def test_builtin_validation_drives_extend_the_dataset_without_changing_it():
 
 
 def test_extra_training_drives_extend_the_dataset_without_changing_it(tmp_path, monkeypatch):
-    """sim-default-4x is sim-default's 20 drives byte for byte plus 36 training drives; the
+    """sim-default-4x (-8x) is sim-default's 20 drives byte for byte plus 36 (84) training drives; the
     validation drives and the test split stay the same, and sim-default keeps its cache key."""
     from radar_pyg.data.builtin import BUILTIN, SimSpec, builtin_root, spec_key
 
-    base, big = BUILTIN["sim-default"], BUILTIN["sim-default-4x"]
+    base, big, bigger = BUILTIN["sim-default"], BUILTIN["sim-default-4x"], BUILTIN["sim-default-8x"]
     assert big.total == 56 and big.categories == base.categories + ["train"] * 36
-    assert big.val_names == base.val_names and spec_key(big) != spec_key(base)
+    assert bigger.total == 104 and bigger.categories == big.categories + ["train"] * 48
+    assert big.val_names == base.val_names == bigger.val_names and spec_key(big) != spec_key(base)
+    assert len({spec_key(base), spec_key(big), spec_key(bigger)}) == 3
     assert spec_key(SimSpec(16, 30.0, 0, val_sequences=4, extra_train_sequences=0)) == spec_key(base)
     small, more = SimSpec(2, 1.0, 0, val_sequences=1), SimSpec(2, 1.0, 0, val_sequences=1, extra_train_sequences=1)
     monkeypatch.setitem(BUILTIN, "_t_small", small)

@@ -104,6 +104,7 @@ class NuScenesSimSpec:
 BUILTIN: dict[str, SimSpec | NuScenesSimSpec] = {
     "sim-default": SimSpec(sequences=16, duration=30.0, seed=0, val_sequences=4),
     "sim-default-4x": SimSpec(sequences=16, duration=30.0, seed=0, val_sequences=4, extra_train_sequences=36),
+    "sim-default-8x": SimSpec(sequences=16, duration=30.0, seed=0, val_sequences=4, extra_train_sequences=84),
     "sim-small": SimSpec(sequences=4, duration=15.0, seed=0),
     "sim-tiny": SimSpec(sequences=2, duration=4.0, seed=0, validation_fraction=0.5),
     "sim-nuscenes-default": NuScenesSimSpec(scenes=16, duration=20.0, seed=0, version="v1.0-trainval", val_scenes=4),
@@ -116,7 +117,9 @@ can choose a checkpoint"), sized so DGCNN trains in minutes on a 2-core CPU; sim
 the same 20 drives byte for byte plus 36 training drives (sequence_21 ... sequence_56), so 4x
 the training drives (48) with the same validation and test detections (an opt-in:
 ``--data.init_args.builtin sim-default-4x``; docs/learning.md, "Four times the training
-drives"); sim-tiny: tests.
+drives"); sim-default-8x: sim-default-4x's 56 drives byte for byte plus 48 more training
+drives (96 training drives in all; docs/learning.md, "Eight times the training drives");
+sim-tiny: tests.
 sim-nuscenes-default: the nuScenes dataroot of 16 x 20 s scenes (one window per 2 Hz key
 frame, about 640 windows: 12 scenes of the official ``train`` list, 4 of ``val``, the test
 split) plus 4 x 20 s ``train`` scenes that validate the model, version folder v1.0-trainval

@@ -89,8 +89,9 @@ class RadarDataModule(LightningDataModule):
         root: a RadarScenes root (the folder holding ``data/``) or a nuScenes dataroot (the
             folder holding ``v1.0-*/``); ``None``: built-in simulated data.
         builtin: which built-in simulated dataset ``root=None`` means: ``"sim-default"``
-            (16 sequences of 30 s), ``"sim-default-4x"`` (the same plus 36 training drives),
-            ``"sim-small"`` (4 x 15 s) or ``"sim-tiny"`` (2 x 4 s, tests),
+            (16 sequences of 30 s), ``"sim-default-4x"`` / ``"sim-default-8x"`` (the same
+            plus 36 / 84 training drives), ``"sim-small"`` (4 x 15 s) or ``"sim-tiny"``
+            (2 x 4 s, tests),
             RadarScenes format; ``"sim-nuscenes-default"`` (16 scenes of 20 s) or
             ``"sim-nuscenes-tiny"`` (3 x 4 s, tests), nuScenes dataroots; the keys of
             :data:`radar_pyg.data.builtin.BUILTIN`. Ignored when ``root`` is given.
