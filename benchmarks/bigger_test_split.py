@@ -5,7 +5,9 @@
 writes the RadarScenes root ROOT whose category "train" sequences are the built-in's own
 (symlinks to the cached drives: the same names and bytes, the validation drives among them)
 and whose test split (category "validation") is ``--sequences`` drives simulated with seed
-``--seed``, named ``sequence_<--offset + i>`` so that no name is shared with a training drive.
+``--seed``, named ``sequence_<--offset + i>`` so that no name is shared with a training drive
+(default offset: the first multiple of 100 above the built-in's highest sequence number: 100
+for sim-default and sim-default-4x, 200 for sim-default-8x).
 The built-in's own test sequences are left out. A checkpoint fitted on the built-in data sees
 the same train split there (the same feature statistics, class weights and validation drives,
 hence the same STATIC threshold) and is scored on the new drives only; so is a difficulty
@@ -30,13 +32,21 @@ from radar_pyg.sim import simulate_radarscenes
 PROG = "bigger_test_split"
 
 
-def build(source: Path, out: Path, sequences: int, duration: float, seed: int, offset: int = 100) -> list[str]:
+def default_offset(names) -> int:
+    """The first multiple of 100 above every ``sequence_<N>`` of ``names`` (others ignored)."""
+    numbers = [int(n[9:]) for n in names if n.startswith("sequence_") and n[9:].isdigit()]
+    return 100 * (max(numbers, default=0) // 100 + 1)
+
+
+def build(source: Path, out: Path, sequences: int, duration: float, seed: int, offset: int | None = None) -> list[str]:
     """Write the root ``out`` (see the module docstring); returns the names of its test drives.
 
     ``source`` is a RadarScenes root (holding ``data/sequences.json``); ``out`` must not exist
-    or be an empty folder; it is written whole or not at all."""
+    or be an empty folder; it is written whole or not at all. ``offset``: ``None`` for
+    :func:`default_offset` of the source's names."""
     index = json.loads((source / "data" / "sequences.json").read_text())["sequences"]
     train = [name for name, entry in index.items() if entry["category"] == "train"]
+    offset = default_offset(index) if offset is None else offset
     new = [f"sequence_{offset + i}" for i in range(1, sequences + 1)]
     if set(new) & set(index):
         raise ValueError(
@@ -74,7 +84,9 @@ def main(argv=None) -> int:
     ap.add_argument("--sequences", type=int, default=16, help="new test drives (default 16: 4x sim-default's test)")
     ap.add_argument("--duration", type=float, default=None, help="seconds per drive (default: the built-in's)")
     ap.add_argument("--seed", type=int, default=101, help="seed of the new drives (not the built-in's)")
-    ap.add_argument("--offset", type=int, default=100, help="the new drives are sequence_<offset + i>")
+    ap.add_argument(
+        "--offset", type=int, default=None, help="the new drives are sequence_<offset + i> (default: see above)"
+    )
     args = ap.parse_args(argv)
     spec = BUILTIN.get(args.builtin)
     if spec is None or spec.format != "radarscenes":

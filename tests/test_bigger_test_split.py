@@ -50,6 +50,12 @@ def test_training_drives_linked_and_new_test_drives_renamed(source, tmp_path):
     assert split == {"train": ["sequence_1"], "val": ["sequence_3"], "test": ["sequence_101", "sequence_102"]}
 
 
+def test_the_default_offset_clears_every_source_name():
+    assert bigger.default_offset(["sequence_1", "sequence_20", "other"]) == 100
+    assert bigger.default_offset(["sequence_56", "sequence_99"]) == 100
+    assert bigger.default_offset(["sequence_100", "sequence_104"]) == 200  # sim-default-8x's 104 drives
+
+
 def test_bad_input_is_one_line_and_writes_nothing(source, tmp_path, monkeypatch, capsys):
     full = tmp_path / "full"
     full.mkdir()
