@@ -1,7 +1,7 @@
 """Recall per fine label and per object: where predictions of several methods differ.
 
-    python benchmarks/per_object.py --root ROOT NAME=RUN/predictions.csv [NAME=...] [--objects "Large Vehicle"]
-    python benchmarks/per_object.py --root ROOT --split train --objects "Large Vehicle"
+    python benchmarks/per_object.py --root ROOT NAME=RUN/predictions.csv [NAME=...] [--objects LARGE_VEHICLE]
+    python benchmarks/per_object.py --root ROOT --split train --val-sequences S17,S18 --objects LARGE_VEHICLE
 
 Each ``NAME=PATH`` is a ``predictions.csv`` of ``ROOT``'s test split (category "validation"):
 a run's (``python -m radar_pyg.test`` / ``fit``) or a difficulty baseline's
