@@ -214,8 +214,8 @@ def test_stop_all_stops_running_jobs_and_no_queued_job_starts(tmp_path):
     worker = threading.Thread(target=lambda: results.update(a=run_command(cmd, str(tmp_path / "a.log"), {}, ".")))
     worker.start()
     log = tmp_path / "a.log"
-    for _ in range(400):  # until the process is up
-        if log.exists() and "up" in log.read_text():
+    for _ in range(400):  # until the process is up: its own line "up", not the "$ ..." line naming the command
+        if log.exists() and "up" in log.read_text().splitlines()[1:]:
             break
         time.sleep(0.05)
     try:
