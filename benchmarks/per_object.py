@@ -193,6 +193,9 @@ def main(argv=None) -> int:
         )
         return 2
     val = [s for s in args.val_sequences.split(",") if s]
+    if args.split == "test" and val:
+        print(f"{PROG}: --val-sequences lists train drives: give it with --split train or val", file=sys.stderr)
+        return 2
     if args.split == "val" and not val:
         print(f"{PROG}: --split val: name the validation drives with --val-sequences", file=sys.stderr)
         return 2

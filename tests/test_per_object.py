@@ -184,6 +184,7 @@ def test_one_line_errors(root, tmp_path, capsys):
     for argv, message in (
         (["--split", "train", "m=x.csv"], "prediction files are of the test split"),
         (["--split", "val"], "name the validation drives with --val-sequences"),
+        (["--val-sequences", "sequence_1"], "give it with --split train or val"),
         (["--split", "val", "--val-sequences", "sequence_99"], "sequence_99 is not a 'train' sequence"),
     ):
         assert per_object.main(["--root", str(root), *argv]) == 2
