@@ -2,6 +2,7 @@
 
     python benchmarks/per_object.py --root ROOT NAME=RUN/predictions.csv [NAME=...] [--objects LARGE_VEHICLE]
     python benchmarks/per_object.py --root ROOT --split train --val-sequences S17,S18 --objects LARGE_VEHICLE
+    python benchmarks/per_object.py --root ROOT NAME=RUN/predictions.csv [...] --speed-bins 0.2,0.5,1,2
 
 Each ``NAME=PATH`` is a ``predictions.csv`` of ``ROOT``'s test split (category "validation"):
 a run's (``python -m radar_pyg.test`` / ``fit``) or a difficulty baseline's
@@ -17,7 +18,11 @@ Printed (Markdown):
 2. per true class: the share of its detections each method gives each class;
 3. per class: objects, mean object recall and the share of objects with recall < 0.2;
 4. with ``--objects CLASS``: one row per object of that class (its detections, mean
-   ``|vr_compensated|`` and range over them, the recall of each method).
+   ``|vr_compensated|`` and range over them, the recall of each method);
+5. with ``--speed-bins E1,E2,...``: per true class (STATIC included) and bin of the
+   detection's own ``|vr_compensated|`` (``[0, E1)``, ``[E1, E2)``, ..., ``[Ek, inf)`` m/s):
+   its detections, and each method's recall and share called STATIC there (where a method
+   trades road users for static clutter of the same speed).
 
 An object is a ``track_id`` of one drive (sequence), over all its windows (the count of
 docs/learning.md's tracks); detections without a track id count in 1-2 only. With no
@@ -173,6 +178,41 @@ def report(truth: dict, methods: dict[str, np.ndarray], objects_of: str | None =
     return "\n".join(out)
 
 
+def parse_edges(text: str) -> np.ndarray:
+    """``"0.2,0.5,1"`` -> the bin edges (m/s), strictly increasing and positive, or ValueError."""
+    try:
+        edges = np.array([float(v) for v in text.split(",") if v.strip()])
+    except ValueError:
+        edges = np.zeros(0)
+    if edges.size == 0 or (edges <= 0).any() or (np.diff(edges) <= 0).any():
+        raise ValueError(f"--speed-bins {text!r}: give increasing positive speeds in m/s, e.g. 0.2,0.5,1,2")
+    return edges
+
+
+def speed_table(truth: dict, methods: dict[str, np.ndarray], edges: np.ndarray) -> str:
+    """Table 5 of the module docstring: per true class and ``|vr_compensated|`` bin, the
+    detections and each method's recall / share called STATIC (mean [min, max] over seeds)."""
+    names = list(methods)
+    bounds = np.concatenate([[0.0], edges, [np.inf]])
+    out = [
+        "| true class | abs(v_r) (m/s) | detections |" + "".join(f" {m}: recall | {m}: called STATIC |" for m in names),
+        "|---|---|---|" + "---|" * 2 * len(names),
+    ]
+    which = np.searchsorted(edges, truth["speed"], side="right")  # bin b: bounds[b] <= speed < bounds[b + 1]
+    for c in range(len(NAMES)):
+        for b in range(bounds.size - 1):
+            s = (truth["y"] == c) & (which == b)
+            if not s.any():
+                continue
+            hi = "inf" if np.isinf(bounds[b + 1]) else f"{bounds[b + 1]:g}"
+            cells = "".join(
+                f" {_cell((methods[m][:, s] == c).mean(1))} | {_cell((methods[m][:, s] == STATIC).mean(1))} |"
+                for m in names
+            )
+            out.append(f"| {NAMES[c]} | {bounds[b]:g}-{hi} | {int(s.sum())} |{cells}")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", required=True, type=Path, help="the RadarScenes root the predictions are of")
@@ -185,6 +225,7 @@ def main(argv=None) -> int:
         help="the sequences listed (train, val: no predictions)",
     )
     ap.add_argument("--val-sequences", default="", help="comma-separated train sequences of the validation split")
+    ap.add_argument("--speed-bins", help="also recall per class and abs(vr_compensated) bin, e.g. 0.2,0.5,1,2 (m/s)")
     args = ap.parse_args(argv)
     if args.split != "test" and args.predictions:
         print(
@@ -201,6 +242,14 @@ def main(argv=None) -> int:
         return 2
     if args.objects is not None and args.objects not in NAMES[:STATIC]:
         print(f"{PROG}: --objects {args.objects!r}: give one of {NAMES[:STATIC]}", file=sys.stderr)
+        return 2
+    try:
+        edges = None if args.speed_bins is None else parse_edges(args.speed_bins)
+    except ValueError as err:
+        print(f"{PROG}: {err}", file=sys.stderr)
+        return 2
+    if edges is not None and not args.predictions:
+        print(f"{PROG}: --speed-bins compares methods: give at least one NAME=PATH", file=sys.stderr)
         return 2
     pairs = [p.partition("=") for p in args.predictions]
     bad = [p for p, (_, eq, path) in zip(args.predictions, pairs) if not eq or not path]
@@ -219,7 +268,10 @@ def main(argv=None) -> int:
     except (ValueError, OSError) as err:
         print(f"{PROG}: {err}", file=sys.stderr)
         return 2
-    print(report(truth, {m: np.stack(v) for m, v in methods.items()}, args.objects))
+    stacked = {m: np.stack(v) for m, v in methods.items()}
+    print(report(truth, stacked, args.objects))
+    if edges is not None:
+        print("\n" + speed_table(truth, stacked, edges))
     return 0
 
 

@@ -131,6 +131,33 @@ def test_seeds_of_one_method_are_mean_min_max(root, tmp_path, capsys):
     assert row[2] == f"{(1 + second) / 2:.2f} [{second:.2f}, 1.00]"
 
 
+def test_speed_bins_against_a_loop(root, tmp_path, capsys):
+    truth = per_object.load_truth(root)
+    y = truth["y"]
+    rng = np.random.default_rng(1)
+    noisy = np.where(rng.random(y.size) < 0.3, rng.integers(0, len(per_object.NAMES), y.size), y)
+    a = _write(tmp_path / "a.csv", truth, noisy)
+    assert per_object.main(["--root", str(root), f"m={a}", "--speed-bins", "0.2,1"]) == 0
+    rows = _table(capsys.readouterr().out, "true class | abs")
+    # brute force over the windows: per class and bin of |vr_compensated|, detections, hits, calls STATIC
+    pred = dict(zip(truth["uuid"], noisy))
+    counts = {}
+    for name in RadarScenesRoot(root).sequences("validation"):
+        for w in iter_windows(root, name, window_ms=500):
+            f = w.fields
+            for u, cls, vr in zip(f["uuid"], f["class_id"], f["vr_compensated"]):
+                v = abs(float(vr))
+                key = (per_object.NAMES[cls], "0-0.2" if v < 0.2 else "0.2-1" if v < 1 else "1-inf")
+                c = counts.setdefault(key, [0, 0, 0])
+                c[0] += 1
+                c[1] += int(pred[str(u)] == cls)
+                c[2] += int(pred[str(u)] == per_object.STATIC)
+    got = {(k, r[0]): r[1:] for k, rs in rows.items() for r in rs}
+    assert set(got) == set(counts) and len(counts) >= 6
+    for key, (n, hit, static) in counts.items():
+        assert got[key] == [str(n), f"{hit / n:.2f}", f"{static / n:.2f}"], key
+
+
 def test_difficulty_predictions_are_its_scores(root, tmp_path, capsys):
     out, js = tmp_path / "pred", tmp_path / "res.json"
     args = ["--root", str(root), "--static-threshold", "--predictions", str(out), "--json", str(js)]
@@ -186,6 +213,9 @@ def test_one_line_errors(root, tmp_path, capsys):
         (["--split", "val"], "name the validation drives with --val-sequences"),
         (["--val-sequences", "sequence_1"], "give it with --split train or val"),
         (["--split", "val", "--val-sequences", "sequence_99"], "sequence_99 is not a 'train' sequence"),
+        (["m=x.csv", "--speed-bins", "1,0.5"], "give increasing positive speeds"),
+        (["m=x.csv", "--speed-bins", "fast"], "--speed-bins 'fast'"),
+        (["--speed-bins", "0.5"], "give at least one NAME=PATH"),
     ):
         assert per_object.main(["--root", str(root), *argv]) == 2
         err = capsys.readouterr().err.strip()
