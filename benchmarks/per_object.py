@@ -22,7 +22,9 @@ Printed (Markdown):
 5. with ``--speed-bins E1,E2,...``: per true class (STATIC included) and bin of the
    detection's own ``|vr_compensated|`` (``[0, E1)``, ``[E1, E2)``, ..., ``[Ek, inf)`` m/s):
    its detections, and each method's recall and share called STATIC there (where a method
-   trades road users for static clutter of the same speed).
+   trades road users for static clutter of the same speed). Over every test detection of
+   the files, dropped ones included, so methods and the baselines side by side;
+   ``benchmarks/calls_by_speed.py`` gives one checkpoint's calls on its kept detections.
 
 An object is a ``track_id`` of one drive (sequence), over all its windows (the count of
 docs/learning.md's tracks); detections without a track id count in 1-2 only. With no
