@@ -186,7 +186,7 @@ def parse_edges(text: str) -> np.ndarray:
         edges = np.array([float(v) for v in text.split(",") if v.strip()])
     except ValueError:
         edges = np.zeros(0)
-    if edges.size == 0 or (edges <= 0).any() or (np.diff(edges) <= 0).any():
+    if edges.size == 0 or not np.isfinite(edges).all() or (edges <= 0).any() or (np.diff(edges) <= 0).any():
         raise ValueError(f"--speed-bins {text!r}: give increasing positive speeds in m/s, e.g. 0.2,0.5,1,2")
     return edges
 

@@ -215,6 +215,7 @@ def test_one_line_errors(root, tmp_path, capsys):
         (["--split", "val", "--val-sequences", "sequence_99"], "sequence_99 is not a 'train' sequence"),
         (["m=x.csv", "--speed-bins", "1,0.5"], "give increasing positive speeds"),
         (["m=x.csv", "--speed-bins", "fast"], "--speed-bins 'fast'"),
+        (["m=x.csv", "--speed-bins", "0.5,nan"], "give increasing positive speeds"),
         (["--speed-bins", "0.5"], "give at least one NAME=PATH"),
     ):
         assert per_object.main(["--root", str(root), *argv]) == 2
