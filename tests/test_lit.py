@@ -1,4 +1,4 @@
-"""radar_pyg.lit: losses (Eq. 5.5, focal), every-detection-once scoring, PointClassifier."""
+"""radar_pyg.lit: losses (Eq. 5.5, focal, logit-adjusted), every-detection-once scoring, PointClassifier."""
 
 from __future__ import annotations
 
@@ -11,7 +11,14 @@ from torch import nn
 from torch_geometric.data import Batch, Data
 from torch_geometric.loader import DataLoader
 
-from radar_pyg.lit import PointClassifier, PointLoss, every_detection_once, focal_loss, weighted_cross_entropy
+from radar_pyg.lit import (
+    PointClassifier,
+    PointLoss,
+    every_detection_once,
+    focal_loss,
+    logit_adjusted_cross_entropy,
+    weighted_cross_entropy,
+)
 from radar_pyg.neighbors import radius_graph
 from radar_pyg.nn import DGCNN
 
@@ -63,6 +70,53 @@ def test_focal_loss_reduces_to_weighted_ce_at_gamma_zero_and_down_weights_easy_p
     assert focal_loss(easy, torch.tensor([0]), gamma=2.0).item() == pytest.approx(-(0.1**2) * math.log(0.9), rel=1e-5)
 
 
+def test_logit_adjusted_cross_entropy_equals_hand_computation_and_is_ce_at_tau_zero():
+    logits = torch.tensor([[2.0, 0.0, -1.0], [0.5, 0.5, 0.0], [0.0, 1.0, 3.0], [1.0, -1.0, 0.0]])
+    target = torch.tensor([0, 1, 2, 1])
+    counts = torch.tensor([6.0, 3.0, 1.0])  # priors 0.6, 0.3, 0.1
+    tau = 0.7
+    expected = 0.0
+    for row, t in zip(logits.tolist(), target.tolist()):
+        z = [v + tau * math.log(c / 10.0) for v, c in zip(row, counts.tolist())]
+        expected += -(z[t] - math.log(sum(math.exp(v) for v in z))) / len(target)
+    assert logit_adjusted_cross_entropy(logits, target, counts, tau).item() == pytest.approx(expected, rel=1e-6)
+    assert PointLoss("logit_adjusted", prior=counts / 10, tau=tau)(logits, target).item() == pytest.approx(expected)
+    assert logit_adjusted_cross_entropy(logits, target, counts, 0.0).item() == pytest.approx(
+        torch.nn.functional.cross_entropy(logits, target).item(), rel=1e-6
+    )
+
+
+def _minimise(loss, num_classes: int) -> torch.Tensor:
+    """The constant logits z [C] that minimise ``loss(z)`` (L-BFGS), as softmax(z)."""
+    z = torch.zeros(num_classes, requires_grad=True)
+    opt = torch.optim.LBFGS([z], lr=0.5, max_iter=200)
+
+    def closure():
+        opt.zero_grad()
+        value = loss(z)
+        value.backward()
+        return value
+
+    opt.step(closure)
+    return z.detach().softmax(0)
+
+
+def test_logit_adjusted_loss_learns_the_balanced_posterior():
+    """Menon et al.'s point, on one input whose labels follow the priors: cross-entropy's
+    minimiser has softmax(z) = priors, the logit-adjusted one (tau = 1) a uniform softmax(z)."""
+    prior = torch.tensor([0.7, 0.2, 0.08, 0.02])
+    target = torch.repeat_interleave(torch.arange(4), (prior * 1000).round().long())
+
+    def ce(z):
+        return torch.nn.functional.cross_entropy(z.expand(target.numel(), 4), target)
+
+    def adjusted(z):
+        return logit_adjusted_cross_entropy(z.expand(target.numel(), 4), target, prior)
+
+    assert _minimise(ce, 4).tolist() == pytest.approx(prior.tolist(), abs=1e-3)
+    assert _minimise(adjusted, 4).tolist() == pytest.approx([0.25] * 4, abs=1e-3)
+
+
 def test_loss_arguments_are_checked():
     with pytest.raises(ValueError, match="class weights"):
         PointLoss("weighted_ce")
@@ -70,6 +124,19 @@ def test_loss_arguments_are_checked():
         PointLoss("hinge")
     with pytest.raises(ValueError, match="one weight per class"):
         weighted_cross_entropy(torch.zeros(2, 3), torch.zeros(2, dtype=torch.long), torch.ones(2))
+    with pytest.raises(ValueError, match="class priors"):
+        PointLoss("logit_adjusted")
+    zeros, target = torch.zeros(2, 3), torch.zeros(2, dtype=torch.long)
+    with pytest.raises(ValueError, match="positive sum"):
+        logit_adjusted_cross_entropy(zeros, target, torch.tensor([1.0, -1.0, 0.0]))
+    with pytest.raises(ValueError, match="tau"):
+        logit_adjusted_cross_entropy(zeros, target, torch.ones(3), tau=-1.0)
+    # a class of prior 0 (never a target) keeps the loss finite
+    assert math.isfinite(logit_adjusted_cross_entropy(zeros, target, torch.tensor([2.0, 1.0, 0.0])).item())
+    with pytest.raises(ValueError, match="class_prior"):
+        PointClassifier(FixedLogits(), num_classes=3, loss="logit_adjusted", class_prior=[1.0, 2.0])
+    with pytest.raises(ValueError, match="logit_tau"):
+        PointClassifier(FixedLogits(), num_classes=3, loss="logit_adjusted", logit_tau=-0.5)
 
 
 # ---------------------------------------------------------------- every detection once
@@ -207,6 +274,7 @@ def separable_window(seed: int, n: int = 24) -> Data:
 
 class WeightedData(lightning.LightningDataModule):
     class_weights = [0.7, 1.3]
+    class_counts = torch.tensor([300, 100])
 
     def __init__(self):
         super().__init__()
@@ -258,3 +326,19 @@ def test_default_optimizer_is_the_thesis_sgd_and_arguments_are_checked():
         PointClassifier(FixedLogits(), num_classes=4, loss="ce")(
             Batch.from_data_list(scoring_windows(), follow_batch=FOLLOW)
         )
+
+
+def test_logit_adjusted_module_reads_the_datamodule_counts_and_learns():
+    torch.manual_seed(0)
+    model = DGCNN(3, 2, k=6, conv_channels=(16, 16), head_channels=(16,), dropout=0.0)
+    module = PointClassifier(
+        model, num_classes=2, loss="logit_adjusted", logit_tau=1.0, optimizer=lambda p: torch.optim.Adam(p, lr=1e-2)
+    )
+    assert module.loss_fn is None  # no priors yet: taken at setup
+    fit = trainer(max_steps=30, check_val_every_n_epoch=10_000, num_sanity_val_steps=0)
+    fit.fit(module, WeightedData())
+    assert module.hparams.class_prior == [300.0, 100.0]
+    assert module.loss_fn.prior.tolist() == [300.0, 100.0] and module.loss_fn.weight is None
+    assert "tau=1.0" in repr(module.loss_fn)
+    val = fit.validate(module, WeightedData(), verbose=False)[0]
+    assert val["val/f1_macro"] > 0.8

@@ -1,8 +1,10 @@
-"""Point-wise classification losses: class-weighted cross-entropy and focal loss.
+"""Point-wise classification losses: class-weighted cross-entropy, focal loss and the
+logit-adjusted cross-entropy.
 
-Both take logits ``[N, C]`` and integer targets ``[N]``; class weights are a ``[C]``
+All take logits ``[N, C]`` and integer targets ``[N]``; class weights are a ``[C]``
 tensor, usually the Eq. 5.1 weights :math:`w_c = 1/\\log(1.2 + h'_c)` computed from the
-training label histogram by the datamodule (``RadarDataModule.class_weights``).
+training label histogram by the datamodule (``RadarDataModule.class_weights``); the
+logit-adjusted loss takes the class priors of the same histogram instead.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-LOSSES = ("weighted_ce", "focal", "ce")
+LOSSES = ("weighted_ce", "focal", "ce", "logit_adjusted")
 
 
 def _check(logits: Tensor, target: Tensor, weight: Tensor | None) -> None:
@@ -66,14 +68,49 @@ def focal_loss(logits: Tensor, target: Tensor, gamma: float = 2.0, alpha: Tensor
     return (a * per_point).sum() / a.sum()
 
 
+def logit_adjusted_cross_entropy(logits: Tensor, target: Tensor, prior: Tensor, tau: float = 1.0) -> Tensor:
+    r"""Logit-adjusted cross-entropy (Menon et al., "Long-tail learning via logit
+    adjustment", ICLR 2021), averaged over the points.
+
+    .. math::
+        \mathcal{L}_i = -\log \mathrm{softmax}(z_i + \tau \log \pi)_{y_i}
+
+    with :math:`\pi` the class priors (training label frequencies, :math:`\sum_c \pi_c = 1`).
+    The offsets live in the loss only: the model's own logits :math:`z` are what is
+    evaluated, and their argmax estimates the class of highest balanced (per-class mean)
+    posterior for :math:`\tau = 1`, instead of re-weighting the points as Eq. 5.5 does. A
+    class of prior 0 never is a target; its prior is clamped to the smallest positive one
+    so the offset stays finite.
+    """
+    _check(logits, target, prior)
+    if tau < 0:
+        raise ValueError(f"logit_adjusted_cross_entropy: tau={tau} must be >= 0")
+    prior = prior.to(device=logits.device, dtype=logits.dtype)
+    if not bool(torch.isfinite(prior).all()) or bool((prior < 0).any()) or float(prior.sum()) <= 0:
+        raise ValueError(f"logit_adjusted_cross_entropy: priors {prior.tolist()} must be >= 0 with a positive sum")
+    prior = prior / prior.sum()
+    prior = prior.clamp(min=float(prior[prior > 0].min()))
+    return F.cross_entropy(logits + tau * prior.log(), target)
+
+
 class PointLoss(nn.Module):
-    """Loss by name: ``"weighted_ce"`` (Eq. 5.5), ``"focal"`` (Lin et al.), ``"ce"``.
+    """Loss by name: ``"weighted_ce"`` (Eq. 5.5), ``"focal"`` (Lin et al.), ``"ce"``,
+    ``"logit_adjusted"`` (Menon et al.).
 
     ``weight`` are the class weights ([C], Eq. 5.1); ``"weighted_ce"`` requires them,
-    ``"focal"`` uses them as alpha when given, ``"ce"`` ignores them.
+    ``"focal"`` uses them as alpha when given, ``"ce"`` and ``"logit_adjusted"`` ignore them.
+    ``prior`` ([C] class frequencies or counts) is required by ``"logit_adjusted"``, with
+    ``tau`` its scale.
     """
 
-    def __init__(self, name: str = "weighted_ce", weight: Tensor | None = None, gamma: float = 2.0):
+    def __init__(
+        self,
+        name: str = "weighted_ce",
+        weight: Tensor | None = None,
+        gamma: float = 2.0,
+        prior: Tensor | None = None,
+        tau: float = 1.0,
+    ):
         super().__init__()
         if name not in LOSSES:
             raise ValueError(f"loss={name!r} must be one of {LOSSES}")
@@ -82,17 +119,27 @@ class PointLoss(nn.Module):
                 "loss='weighted_ce' needs class weights: pass class_weights, use a datamodule "
                 "with a class_weights attribute, or set loss='ce'"
             )
-        self.name, self.gamma = name, float(gamma)
-        w = None if weight is None or name == "ce" else torch.as_tensor(weight, dtype=torch.float32)
+        if name == "logit_adjusted" and prior is None:
+            raise ValueError(
+                "loss='logit_adjusted' needs class priors: pass class_prior, or use a datamodule "
+                "with a class_counts attribute"
+            )
+        self.name, self.gamma, self.tau = name, float(gamma), float(tau)
+        w = None if weight is None or name in ("ce", "logit_adjusted") else torch.as_tensor(weight, dtype=torch.float32)
         self.register_buffer("weight", w, persistent=False)
+        p = None if prior is None or name != "logit_adjusted" else torch.as_tensor(prior, dtype=torch.float32)
+        self.register_buffer("prior", p, persistent=False)
 
     def forward(self, logits: Tensor, target: Tensor) -> Tensor:
         if self.name == "focal":
             return focal_loss(logits, target, gamma=self.gamma, alpha=self.weight)
+        if self.name == "logit_adjusted":
+            return logit_adjusted_cross_entropy(logits, target, self.prior, self.tau)
         return weighted_cross_entropy(logits, target, self.weight)
 
     def extra_repr(self) -> str:
-        return f"name={self.name!r}, gamma={self.gamma}, weighted={self.weight is not None}"
+        extra = f", tau={self.tau}" if self.name == "logit_adjusted" else ""
+        return f"name={self.name!r}, gamma={self.gamma}, weighted={self.weight is not None}{extra}"
 
 
-__all__ = ["LOSSES", "PointLoss", "focal_loss", "weighted_cross_entropy"]
+__all__ = ["LOSSES", "PointLoss", "focal_loss", "logit_adjusted_cross_entropy", "weighted_cross_entropy"]

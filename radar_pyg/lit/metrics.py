@@ -40,7 +40,8 @@ class DetectionPredictions:
 
     ``window`` is the window's position in the batch (0..B-1), ``det_index`` the
     detection's index in its window (0..M_b-1, un-offset), ``target`` is None when the
-    batch has no labels.
+    batch has no labels; ``speed`` is each detection's own value of the node attribute
+    asked for (``speed_field`` of :func:`every_detection_once`), else None.
     """
 
     window: Tensor
@@ -48,6 +49,7 @@ class DetectionPredictions:
     probs: Tensor
     pred: Tensor
     target: Tensor | None
+    speed: Tensor | None = None
 
     def __len__(self) -> int:
         return int(self.pred.numel())
@@ -62,12 +64,15 @@ def _local_index(batch, key: str, value: Tensor, owner: Tensor) -> Tensor:
     return value - offset[owner] if value.numel() else value
 
 
-def every_detection_once(batch, logits: Tensor) -> DetectionPredictions:
+def every_detection_once(batch, logits: Tensor, speed_field: str | None = None) -> DetectionPredictions:
     """Per-point logits ``[N, C]`` -> one prediction per original detection.
 
     Reads ``batch.score_mask`` (absent: every point counts), ``batch.det_index``
     (absent: ``arange``), ``batch.dropped_pos`` / ``dropped_y`` / ``dropped_det_index`` and
-    ``dropped_pos_batch`` (from ``follow_batch=["dropped_pos"]``), ``batch.num_detections``.
+    ``dropped_pos_batch`` (from ``follow_batch=["dropped_pos"]``), ``batch.num_detections``;
+    with ``speed_field`` also that node attribute and its ``dropped_<speed_field>``
+    (:class:`~radar_pyg.transforms.FixedPoints` keeps its proxy field's values of the dropped
+    detections), as each detection's own ``speed``.
     Raises ``ValueError`` if a detection would be scored twice or the count differs from
     ``sum(num_detections)``.
     """
@@ -85,6 +90,9 @@ def every_detection_once(batch, logits: Tensor) -> DetectionPredictions:
         det_index = _local_index(batch, "det_index", det_index, point_batch)
     y = getattr(batch, "y", None)
     probs = logits.detach().float().softmax(dim=-1)
+    speeds = None
+    if speed_field is not None:
+        speeds = [_node_speed(batch, speed_field, n)[mask]]
 
     window = [point_batch[mask]]
     dets = [det_index[mask]]
@@ -114,6 +122,8 @@ def every_detection_once(batch, logits: Tensor) -> DetectionPredictions:
             if dropped_y is None:
                 raise ValueError("scoring: batch has y and dropped_pos but no dropped_y")
             targets.append(dropped_y)
+        if speeds is not None:
+            speeds.append(_node_speed(batch, "dropped_" + speed_field, dropped_pos.size(0)))
 
     window_t, det_t = torch.cat(window), torch.cat(dets)
     probs_t = torch.cat(prob_rows)
@@ -125,9 +135,20 @@ def every_detection_once(batch, logits: Tensor) -> DetectionPredictions:
         probs=probs_t[order],
         pred=probs_t[order].argmax(dim=-1),
         target=target_t[order] if target_t is not None else None,
+        speed=torch.cat(speeds)[order] if speeds is not None else None,
     )
     _check_every_detection_once(batch, out, point_batch)
     return out
+
+
+def _node_speed(batch, key: str, size: int) -> Tensor:
+    value = getattr(batch, key, None)
+    if not isinstance(value, Tensor) or value.dim() == 0 or value.size(0) != size:
+        raise ValueError(
+            f"scoring: the batch needs '{key}' [{size}] for the STATIC threshold by speed band; "
+            "select points with FixedPoints(proxy_field=...) of that field, or leave static_speed_bands unset"
+        )
+    return value.reshape(size, -1)[:, 0].float()
 
 
 def average_draws(draws: Sequence[DetectionPredictions]) -> DetectionPredictions:
@@ -152,7 +173,7 @@ def average_draws(draws: Sequence[DetectionPredictions]) -> DetectionPredictions
     if len(draws) == 1:
         return first
     probs = torch.stack([p.probs for p in draws]).mean(dim=0)
-    return DetectionPredictions(first.window, first.det_index, probs, probs.argmax(dim=-1), first.target)
+    return DetectionPredictions(first.window, first.det_index, probs, probs.argmax(dim=-1), first.target, first.speed)
 
 
 def _window_start(point_batch: Tensor) -> Tensor:

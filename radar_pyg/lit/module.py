@@ -21,7 +21,14 @@ from torchmetrics import SumMetric
 
 from radar_pyg.lit.losses import LOSSES, PointLoss
 from radar_pyg.lit.metrics import DetectionPredictions, average_draws, every_detection_once, point_metrics
-from radar_pyg.lit.operating_point import choose_static_threshold, static_decision
+from radar_pyg.lit.operating_point import (
+    check_band_edges,
+    choose_banded_thresholds,
+    choose_static_threshold,
+    decide,
+    speed_band,
+)
+from radar_pyg.lit.rows import detection_rows, gather_rows
 from radar_pyg.lit.schedules import fill_schedule_length
 
 LOSS_POINTS = ("all", "unique")
@@ -33,19 +40,6 @@ def thesis_sgd(params) -> torch.optim.Optimizer:
     return torch.optim.SGD(params, lr=1e-4, momentum=0.9)
 
 
-def _per_window(value, num_windows: int) -> list:
-    """A per-window batch attribute (tensor [B], list, or a scalar of one Data) as a list."""
-    if value is None:
-        return [None] * num_windows
-    if isinstance(value, Tensor):
-        value = value.reshape(-1).tolist()
-    elif not isinstance(value, (list, tuple)):
-        value = [value]
-    if len(value) != num_windows:
-        raise ValueError(f"batch attribute has {len(value)} entries for {num_windows} windows")
-    return list(value)
-
-
 class PointClassifier(LightningModule):
     """Point-wise classification of radar windows with any ``Batch -> logits [N, C]`` model.
 
@@ -54,8 +48,14 @@ class PointClassifier(LightningModule):
         num_classes: C, the number of benchmark classes (must equal the model's logit width).
         class_names: C names, used in the per-class metric keys (``val/f1/<name>``).
         loss: ``"weighted_ce"`` (Eq. 5.5), ``"focal"`` (Lin et al., class weights as alpha
-            when known) or ``"ce"`` (unweighted).
+            when known), ``"ce"`` (unweighted) or ``"logit_adjusted"`` (unweighted, the class
+            priors added to the logits in the loss only).
         focal_gamma: gamma of the focal loss.
+        logit_tau: tau of ``loss="logit_adjusted"`` (Menon et al. 2021: cross-entropy of
+            :math:`z + \\tau \\log \\pi`, the logits z themselves evaluated), not in the thesis.
+        class_prior: C class priors (or counts) for ``loss="logit_adjusted"``. ``None``: the
+            datamodule's ``class_counts`` (every training detection's label) at ``setup``,
+            saved to the hyper-parameters like ``class_weights``.
         class_weights: C weights (Eq. 5.1, :math:`w_c = 1/\\log(1.2 + h'_c)`). ``None``: the
             datamodule's ``class_weights`` attribute is read at ``setup`` (and saved to the
             hyper-parameters, so a checkpoint keeps it).
@@ -79,6 +79,13 @@ class PointClassifier(LightningModule):
             multi-device runs each process chooses t on its own share of the validation windows.
         static_class: class index of STATIC for ``operating_point="val"``; ``None``: the
             datamodule's ``static_class`` at ``setup``, else the last class.
+        static_speed_bands: with ``operating_point="val"``, band edges in m/s (e.g.
+            ``[0.2, 0.5, 1, 2]``): one STATIC threshold per band of each detection's own
+            ``|speed_field|``, chosen together on the validation split
+            (:func:`~radar_pyg.lit.operating_point.choose_banded_thresholds`; logged as
+            ``val/static_threshold/band<b>``, stored in the checkpoint as a list). Not in the thesis.
+        speed_field: the node attribute the bands read (its dropped detections' values from
+            FixedPoints' ``dropped_<field>``).
 
     Logged: ``train/loss``, ``val/loss``; ``{val,test}/f1_macro`` (headline, Eq. 5.6),
     ``/precision_macro``, ``/recall_macro``, ``/accuracy`` (micro), ``/f1/<class>``,
@@ -102,10 +109,14 @@ class PointClassifier(LightningModule):
         focal_gamma: float = 2.0,
         class_weights: list[float] | None = None,
         loss_points: str = "all",
+        logit_tau: float = 1.0,
+        class_prior: list[float] | None = None,
         optimizer: OptimizerCallable = thesis_sgd,
         lr_scheduler: LRSchedulerCallable | None = None,
         operating_point: str = "argmax",
         static_class: int | None = None,
+        static_speed_bands: list[float] | None = None,
+        speed_field: str = "vr_compensated",
     ):
         super().__init__()
         if operating_point not in OPERATING_POINTS:
@@ -120,6 +131,14 @@ class PointClassifier(LightningModule):
             raise ValueError(f"PointClassifier: {len(class_names)} class_names for num_classes={num_classes}")
         if class_weights is not None and len(class_weights) != num_classes:
             raise ValueError(f"PointClassifier: {len(class_weights)} class_weights for num_classes={num_classes}")
+        if static_speed_bands is not None:
+            if operating_point != "val":
+                raise ValueError("PointClassifier: static_speed_bands needs operating_point='val'")
+            check_band_edges(static_speed_bands)
+        if class_prior is not None and len(class_prior) != num_classes:
+            raise ValueError(f"PointClassifier: {len(class_prior)} class_prior entries for num_classes={num_classes}")
+        if not float(logit_tau) >= 0:
+            raise ValueError(f"PointClassifier: logit_tau={logit_tau} must be >= 0")
         self.save_hyperparameters(ignore=["model", "optimizer", "lr_scheduler"])
         self.model = model
         self.num_classes = int(num_classes)
@@ -127,7 +146,8 @@ class PointClassifier(LightningModule):
         self.optimizer_factory = optimizer
         self.lr_scheduler_factory = lr_scheduler
         self.loss_fn: PointLoss | None = None
-        if class_weights is not None or loss == "ce":
+        ready = {"ce": True, "logit_adjusted": class_prior is not None}.get(loss, class_weights is not None)
+        if ready:  # else at setup, from the datamodule's class_weights / class_counts
             self._build_loss(class_weights)
         self.val_metrics = point_metrics(self.num_classes)
         self.test_metrics_collection = point_metrics(self.num_classes)
@@ -137,7 +157,7 @@ class PointClassifier(LightningModule):
         self.test_metrics: dict[str, float] = {}
         self.test_confusion_matrix = self.test_f1_per_class = None
         self.val_confusion_matrix = self.val_f1_per_class = None
-        self.static_threshold: float | None = None  # t of the operating point; None: argmax
+        self.static_threshold: float | list | None = None  # t of the operating point (per band); None: argmax
         self._val_rows: list[tuple[Tensor, Tensor]] = []
 
     # ------------------------------------------------------------------ loss / setup
@@ -145,7 +165,20 @@ class PointClassifier(LightningModule):
         w = None if weights is None else torch.as_tensor(list(weights), dtype=torch.float32)
         if w is not None and (w.numel() != self.num_classes or not bool(torch.isfinite(w).all())):
             raise ValueError(f"PointClassifier: class weights {w.tolist()} must be {self.num_classes} finite numbers")
-        self.loss_fn = PointLoss(self.hparams.loss, weight=w, gamma=self.hparams.focal_gamma)
+        prior = self.hparams.get("class_prior")
+        if prior is not None:
+            prior = torch.as_tensor(list(prior), dtype=torch.float32)
+            if prior.numel() != self.num_classes or not bool(torch.isfinite(prior).all()) or bool((prior < 0).any()):
+                raise ValueError(
+                    f"PointClassifier: class_prior {prior.tolist()} must be {self.num_classes} numbers >= 0"
+                )
+        self.loss_fn = PointLoss(
+            self.hparams.loss,
+            weight=w,
+            gamma=self.hparams.focal_gamma,
+            prior=prior,
+            tau=float(self.hparams.get("logit_tau", 1.0)),
+        )
 
     def _static_class(self) -> int:
         if self.hparams.static_class is not None:
@@ -159,6 +192,10 @@ class PointClassifier(LightningModule):
             self.hparams.static_class = int(datamodule.static_class)
         if self.loss_fn is not None or stage == "predict":  # predict computes no loss: no class weights needed
             return
+        if self.hparams.loss == "logit_adjusted" and self.hparams.get("class_prior") is None and datamodule is not None:
+            counts = getattr(datamodule, "class_counts", None)
+            if counts is not None:
+                self.hparams.class_prior = [float(c) for c in torch.as_tensor(counts).reshape(-1).tolist()]
         weights = None
         if datamodule is not None:
             weights = getattr(datamodule, "class_weights", None)
@@ -206,7 +243,15 @@ class PointClassifier(LightningModule):
         (:func:`~radar_pyg.lit.metrics.every_detection_once`); for a list of draws, the mean
         of their class distributions (:func:`~radar_pyg.lit.metrics.average_draws`). ``pred``
         is the argmax; the steps apply the operating point."""
-        return average_draws([every_detection_once(b, self(b)) for b in self._draws(batch)])
+        return average_draws([every_detection_once(b, self(b), self._speed_field()) for b in self._draws(batch)])
+
+    def _speed_field(self) -> str | None:
+        return self.hparams.speed_field if self.hparams.get("static_speed_bands") is not None else None
+
+    def _decide(self, scored: DetectionPredictions) -> Tensor:
+        """The operating point's class per detection (:func:`~radar_pyg.lit.operating_point.decide`)."""
+        edges = self.hparams.get("static_speed_bands")
+        return decide(scored.probs, self._static_class(), self.static_threshold, scored.speed, edges)
 
     def _eval_step(self, batch, stage: str) -> DetectionPredictions:
         draws = self._draws(batch)
@@ -218,14 +263,15 @@ class PointClassifier(LightningModule):
             sync_dist=True,
             batch_size=self._num_windows(draws[0]),
         )  # mean over all processes under DDP (and over the draws)
-        scored = average_draws([every_detection_once(b, out) for out, b in zip(logits, draws)])
+        scored = average_draws([every_detection_once(b, out, self._speed_field()) for out, b in zip(logits, draws)])
         if scored.target is None:
             raise ValueError(f"PointClassifier: {stage} batch has no labels y to score")
         if stage == "val" and self.hparams.operating_point == "val":  # scored at the epoch's end
-            self._val_rows.append((scored.probs.cpu(), scored.target.cpu()))
+            speed = None if scored.speed is None else scored.speed.cpu()
+            self._val_rows.append((scored.probs.cpu(), scored.target.cpu(), speed))
             self.val_count.update(float(len(scored)))
             return scored
-        scored.pred = static_decision(scored.probs, self._static_class(), self.static_threshold)
+        scored.pred = self._decide(scored)
         metrics = self.val_metrics if stage == "val" else self.test_metrics_collection
         metrics.update(scored.pred, scored.target)
         (self.val_count if stage == "val" else self.test_count).update(float(len(scored)))
@@ -236,39 +282,16 @@ class PointClassifier(LightningModule):
 
     def test_step(self, batch, batch_idx: int) -> None:
         scored = self._eval_step(batch, "test")
-        self._test_rows.append(self._rows(self._draws(batch)[0], scored))
+        self._test_rows.append(detection_rows(self._draws(batch)[0], scored, self._num_windows(self._draws(batch)[0])))
 
     def predict_step(self, batch, batch_idx: int, dataloader_idx: int = 0) -> dict[str, Any]:
         """Per original detection (every one once): ``sequence``, ``window``, ``det_index``,
         ``uuid`` (lists / tensors of length M), ``y_pred``, ``probs [M, C]``, ``y_true`` if
         labelled; for a list of draws, their mean distribution (:meth:`score`)."""
         scored = self.score(batch)
-        scored.pred = static_decision(scored.probs, self._static_class(), self.static_threshold)
-        rows = self._rows(self._draws(batch)[0], scored)
+        scored.pred = self._decide(scored)
+        rows = detection_rows(self._draws(batch)[0], scored, self._num_windows(self._draws(batch)[0]))
         rows["probs"] = scored.probs.cpu()
-        return rows
-
-    def _rows(self, batch, scored: DetectionPredictions) -> dict[str, Any]:
-        """Per-detection identifiers and predictions of one batch (CPU)."""
-        b = self._num_windows(batch)
-        w = scored.window.cpu()
-        det = scored.det_index.cpu()
-        sequences = _per_window(getattr(batch, "sequence", None), b)
-        windows = _per_window(getattr(batch, "window", None), b)
-        wl = w.tolist()
-        rows: dict[str, Any] = {
-            "sequence": [sequences[i] for i in wl],
-            "window": torch.tensor([-1 if windows[i] is None else int(windows[i]) for i in wl]),
-            "det_index": det,
-            "y_pred": scored.pred.cpu(),
-            "confidence": scored.probs.max(dim=-1).values.cpu(),
-        }
-        uuid = getattr(batch, "uuid", None)
-        if uuid is not None:
-            per_window = uuid if b > 1 or (uuid and isinstance(uuid[0], list)) else [uuid]
-            rows["uuid"] = [per_window[i][d] for i, d in zip(wl, det.tolist())]
-        if scored.target is not None:
-            rows["y_true"] = scored.target.cpu()
         return rows
 
     # ------------------------------------------------------------------ epoch ends
@@ -294,16 +317,24 @@ class PointClassifier(LightningModule):
         """Choose t on this epoch's validation detections (``choose``) and score them at t."""
         if not self._val_rows:
             return
-        probs = torch.cat([p for p, _ in self._val_rows])
-        target = torch.cat([t for _, t in self._val_rows])
+        probs = torch.cat([p for p, _, _ in self._val_rows])
+        target = torch.cat([t for _, t, _ in self._val_rows])
+        speed = None if self._val_rows[0][2] is None else torch.cat([v for _, _, v in self._val_rows])
         self._val_rows = []
         static = self._static_class()
+        edges = self.hparams.get("static_speed_bands")
         if choose:
-            self.static_threshold, table = choose_static_threshold(probs, target, static)
+            t, table = choose_static_threshold(probs, target, static)
             self.log("val/f1_macro_argmax", float(table[0][1]))
-            self.log("val/static_threshold", -1.0 if self.static_threshold is None else float(self.static_threshold))
+            self.log("val/static_threshold", -1.0 if t is None else float(t))
+            if edges is not None:
+                t, _ = choose_banded_thresholds(probs, target, static, speed_band(speed, edges), len(edges) + 1)
+                for b, tb in enumerate(t):
+                    self.log(f"val/static_threshold/band{b}", -1.0 if tb is None else float(tb))
+            self.static_threshold = t
         device = self.val_metrics["f1_macro"].device
-        self.val_metrics.update(static_decision(probs, static, self.static_threshold).to(device), target.to(device))
+        scored = DetectionPredictions(target, target, probs, probs.argmax(1), target, speed)
+        self.val_metrics.update(self._decide(scored).to(device), target.to(device))
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["static_threshold"] = self.static_threshold
@@ -328,28 +359,18 @@ class PointClassifier(LightningModule):
         self.test_confusion_matrix = values["confusion_matrix"]
         self.test_f1_per_class = values["f1_per_class"]
         self.test_metrics = {k.split("/", 1)[1]: v for k, v in values["scalars"].items()}
-        if self.static_threshold is not None:
+        if isinstance(self.static_threshold, (list, tuple)):
+            for b, t in enumerate(self.static_threshold):
+                self.test_metrics[f"static_threshold/band{b}"] = -1.0 if t is None else float(t)
+        elif self.static_threshold is not None:
             self.test_metrics["static_threshold"] = float(self.static_threshold)
-        self.test_predictions = self._gather_rows(self._test_rows)
+        self.test_predictions = gather_rows(self._test_rows)
         scored = len(self.test_predictions.get("y_pred", []))
         if scored != int(self.test_confusion_matrix.sum()) and self.trainer.world_size == 1:
             raise RuntimeError(
                 f"PointClassifier: {scored} predictions collected but {int(self.test_confusion_matrix.sum())} scored"
             )
         self._test_rows = []
-
-    @staticmethod
-    def _gather_rows(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-        if not rows:
-            return {}
-        out = {}
-        for key in rows[0]:
-            parts = [r[key] for r in rows]
-            if isinstance(parts[0], Tensor):
-                out[key] = torch.cat(parts).numpy()
-            else:
-                out[key] = np.asarray([v for p in parts for v in p], dtype=str)
-        return out
 
     # ------------------------------------------------------------------ optimiser
     def configure_optimizers(self):

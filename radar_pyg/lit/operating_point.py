@@ -15,6 +15,15 @@ the same rule and grid choose the difficulty baselines' operating point in
 ``benchmarks/difficulty.py`` (which sweeps t <= 0.5 only: its class-balanced classifiers
 only ever call too many movers), so model and baselines are compared on equal terms.
 
+**By Doppler speed** (not in the thesis; docs/learning.md, "One STATIC threshold per Doppler
+band"): with band edges :math:`0 < e_1 < \dots < e_k` (m/s) each detection falls in band
+:math:`b(i)` of its own :math:`|v_i|` (``[0, e_1)``, ..., ``[e_k, \infty)``) and the rule
+above applies with that band's threshold :math:`t_{b(i)}`
+(:func:`banded_static_decision`). :func:`choose_banded_thresholds` starts from the single t
+of :func:`choose_static_threshold` in every band and raises F1-macro by coordinate ascent,
+one band's t at a time over the same grid. Label-free at test: the band is read from the
+detection's own measurement.
+
 F1-macro here is computed from the confusion matrix exactly as torchmetrics'
 ``MulticlassF1Score(average="macro")`` computes it (classes absent from both targets and
 predictions are left out of the mean), checked by ``tests/test_operating_point.py``.
@@ -58,11 +67,20 @@ def static_decision(probs: Tensor, static: int, t: Optional[float]) -> Tensor:
     return torch.where(probs[:, static] >= t, torch.full_like(others[:, 0], static, dtype=torch.long), others.argmax(1))
 
 
-def macro_f1(pred: Tensor, target: Tensor, num_classes: int) -> float:
-    """F1-macro over the classes present in ``target`` or ``pred`` (torchmetrics' rule)."""
-    cm = torch.bincount(target.long() * num_classes + pred.long(), minlength=num_classes**2).view(
+def confusion(pred: Tensor, target: Tensor, num_classes: int) -> Tensor:
+    """The ``[C, C]`` confusion matrix (rows: true class)."""
+    return torch.bincount(target.long() * num_classes + pred.long(), minlength=num_classes**2).view(
         num_classes, num_classes
     )
+
+
+def macro_f1(pred: Tensor, target: Tensor, num_classes: int) -> float:
+    """F1-macro over the classes present in ``target`` or ``pred`` (torchmetrics' rule)."""
+    return macro_f1_of_confusion(confusion(pred, target, num_classes))
+
+
+def macro_f1_of_confusion(cm: Tensor) -> float:
+    """F1-macro of a confusion matrix, over the classes present in its rows or columns."""
     tp = cm.diag().double()
     support, predicted = cm.sum(1).double(), cm.sum(0).double()
     denom = support + predicted
@@ -85,4 +103,98 @@ def choose_static_threshold(
     return table[best][0], table
 
 
-__all__ = ["STATIC_GRID", "choose_static_threshold", "macro_f1", "static_decision"]
+def speed_band(speed: Tensor, edges: Sequence[float]) -> Tensor:
+    """Band of each ``|speed|``: b with ``edges[b-1] <= |speed| < edges[b]`` (0 below
+    ``edges[0]``, ``len(edges)`` from ``edges[-1]`` on)."""
+    check_band_edges(edges)
+    return torch.bucketize(speed.abs().float(), torch.tensor(list(edges), dtype=torch.float32), right=True)
+
+
+def check_band_edges(edges: Sequence[float]) -> None:
+    values = list(edges)
+    ok = len(values) > 0 and all(float(e) > 0 and float(e) < float("inf") for e in values)
+    if not ok or any(b <= a for a, b in zip(values, values[1:])):
+        raise ValueError(f"static_speed_bands={values}: give increasing positive speeds in m/s, e.g. [0.2, 0.5, 1, 2]")
+
+
+def banded_static_decision(probs: Tensor, static: int, thresholds: Sequence[Optional[float]], band: Tensor) -> Tensor:
+    """:func:`static_decision` with threshold ``thresholds[band[i]]`` on row i."""
+    pred = torch.empty(probs.size(0), dtype=torch.long, device=probs.device)
+    for b, t in enumerate(thresholds):
+        rows = band == b
+        if bool(rows.any()):
+            pred[rows] = static_decision(probs[rows], static, t)
+    return pred
+
+
+def decide(
+    probs: Tensor,
+    static: int,
+    t: Optional[float] | Sequence[Optional[float]],
+    speed: Optional[Tensor] = None,
+    edges: Optional[Sequence[float]] = None,
+) -> Tensor:
+    """The class per row at operating point ``t``: argmax (None), :func:`static_decision`
+    (one number) or, for a list of ``len(edges) + 1`` thresholds, :func:`banded_static_decision`
+    on the bands of ``speed``."""
+    if not isinstance(t, (list, tuple)):
+        return static_decision(probs, static, t)
+    if edges is None or len(t) != len(edges) + 1 or speed is None:
+        raise ValueError(
+            f"operating point: {len(t)} STATIC thresholds by speed band; "
+            f"set model.static_speed_bands to their {len(t) - 1} band edges"
+        )
+    return banded_static_decision(probs, static, t, speed_band(speed, edges))
+
+
+def choose_banded_thresholds(
+    probs: Tensor,
+    target: Tensor,
+    static: int,
+    band: Tensor,
+    num_bands: int,
+    grid: Sequence[Optional[float]] = STATIC_GRID,
+    rounds: int = 3,
+) -> tuple[list[Optional[float]], float]:
+    """One t of ``grid`` per band, chosen by F1-macro of :func:`banded_static_decision` on
+    ``(probs, target)``: from :func:`choose_static_threshold`'s single t in every band,
+    ``rounds`` passes of coordinate ascent over the bands (a change must raise F1-macro;
+    ties keep the current t). Returns the thresholds and their F1-macro."""
+    if band.shape != target.shape:
+        raise ValueError(f"operating point: band {tuple(band.shape)} and target {tuple(target.shape)} do not match")
+    single, _ = choose_static_threshold(probs, target, static, grid)
+    c = probs.size(1)
+    # per band and grid entry: the confusion of that band's rows at that t (the sum over bands is the whole)
+    cm = torch.zeros(num_bands, len(grid), c, c, dtype=torch.long)
+    for j, t in enumerate(grid):
+        pred = static_decision(probs, static, t)
+        for b in range(num_bands):
+            rows = band == b
+            cm[b, j] = confusion(pred[rows], target[rows], c)
+    idx = [list(grid).index(single)] * num_bands
+    best = macro_f1_of_confusion(sum(cm[b, idx[b]] for b in range(num_bands)))
+    for _ in range(rounds):
+        changed = False
+        for b in range(num_bands):
+            for j in range(len(grid)):
+                trial = idx[:b] + [j] + idx[b + 1 :]
+                f1 = macro_f1_of_confusion(sum(cm[k, trial[k]] for k in range(num_bands)))
+                if f1 > best + 1e-12:
+                    best, idx, changed = f1, trial, True
+        if not changed:
+            break
+    return [grid[j] for j in idx], best
+
+
+__all__ = [
+    "STATIC_GRID",
+    "banded_static_decision",
+    "choose_banded_thresholds",
+    "choose_static_threshold",
+    "confusion",
+    "decide",
+    "macro_f1",
+    "macro_f1_of_confusion",
+    "speed_band",
+    "static_decision",
+]

@@ -70,9 +70,11 @@ class FixedPoints(BaseTransform):
     - ``score_mask`` is True on exactly one occurrence (the first) of each kept detection
       that was scored on input, False on repeats;
     - scored detections no longer present are *appended* to ``dropped_pos``,
-      ``dropped_y`` (only if ``y`` exists) and ``dropped_det_index``; evaluation gives them
-      the prediction of their nearest kept point, so every original detection is scored
-      exactly once: kept with ``score_mask`` or dropped;
+      ``dropped_y`` (only if ``y`` exists), ``dropped_<proxy_field>`` (only if that node
+      attribute exists: the STATIC threshold by speed band reads it) and
+      ``dropped_det_index``; evaluation gives them the prediction of their nearest kept
+      point, so every original detection is scored exactly once: kept with ``score_mask``
+      or dropped;
     - every attribute whose name contains ``"edge"`` (``edge_index``, ``edge_weight``,
       ``edge_attr``) is removed: it no longer matches the nodes; a later ``RadiusGraph``
       rebuilds the edges. Node features computed before it (``deg``, ``gft_*``) are
@@ -233,6 +235,9 @@ class FixedPoints(BaseTransform):
         new = {"dropped_pos": pos[lost_node], "dropped_det_index": det_index[lost_node]}
         if isinstance(y, Tensor) and y.dim() > 0 and y.size(0) == lost_node.numel():
             new["dropped_y"] = y[lost_node]
+        proxy = getattr(data, self.proxy_field, None)
+        if isinstance(proxy, Tensor) and proxy.dim() > 0 and proxy.size(0) == lost_node.numel():
+            new["dropped_" + self.proxy_field] = proxy[lost_node]
         for key, value in new.items():
             old = getattr(data, key, None)
             if old is None:
