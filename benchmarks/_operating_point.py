@@ -56,6 +56,90 @@ def choose_static_threshold(
     return table[best]["t"], table
 
 
+def speed_bands(speed: np.ndarray, edges) -> np.ndarray:
+    """Band of each ``|speed|`` for increasing ``edges`` (m/s): b with ``edges[b-1] <= |speed| <
+    edges[b]``, the rule of :func:`radar_pyg.lit.operating_point.speed_band`."""
+    from radar_pyg.lit.operating_point import check_band_edges
+
+    check_band_edges(list(edges))
+    return np.searchsorted(np.asarray(edges, dtype=np.float64), np.abs(speed), side="right")
+
+
+def parse_band_edges(text: str | None, static_threshold: bool) -> list[float] | None:
+    """``--static-speed-bands E1,E2,...`` as a list of edges (None when not given)."""
+    if text is None:
+        return None
+    try:
+        edges = [float(e) for e in text.split(",")]
+        speed_bands(np.zeros(1), edges)
+    except ValueError:
+        raise ValueError(
+            f"--static-speed-bands {text!r}: give increasing positive speeds in m/s, e.g. 0.2,0.5,1,2"
+        ) from None
+    if not static_threshold:
+        raise ValueError("--static-speed-bands needs --static-threshold")
+    return edges
+
+
+def band_report(key: str, r: dict, class_names) -> str:
+    """One printed line of :func:`validated_banded_point`'s result ``r`` for baseline ``key``."""
+    return (
+        f"({key}) STATIC thresholds by |vr_compensated| band, edges {r['edges']} m/s, chosen on the validation "
+        f"sequences: {['argmax' if t is None else t for t in r['chosen_t']]} (val {r['val_f1_macro']:.3f}); "
+        f"validation F1-macro {r['chosen']['f1_macro']:.3f}  per class "
+        + ", ".join(f"{n} {v:.2f}" for n, v in zip(class_names, r["chosen"]["f1_per_class"]))
+    )
+
+
+def banded_static_decision(proba, classes, thresholds, band, static: int = STATIC) -> np.ndarray:
+    """:func:`static_decision` with ``thresholds[band[i]]`` on row i."""
+    pred = np.empty(proba.shape[0], dtype=np.asarray(classes).dtype)
+    for b, t in enumerate(thresholds):
+        rows = band == b
+        pred[rows] = static_decision(proba[rows], classes, t, static)
+    return pred
+
+
+def _f1_of_confusion(cm: np.ndarray, labels: np.ndarray) -> float:
+    """scikit-learn's F1-macro (``zero_division=0``) over ``labels`` of the full confusion ``cm``."""
+    tp = np.diag(cm)[labels].astype(np.float64)
+    denom = (cm.sum(0) + cm.sum(1))[labels]
+    return float(np.where(denom > 0, 2 * tp / np.maximum(denom, 1), 0.0).mean())
+
+
+def choose_banded_thresholds(proba, classes, y, band, num_bands: int, grid=STATIC_GRID, static: int = STATIC, rounds=3):
+    """One t of ``grid`` per speed band (the rule of
+    :func:`radar_pyg.lit.operating_point.choose_banded_thresholds`): from
+    :func:`choose_static_threshold`'s t in every band, coordinate ascent of F1-macro over the
+    classes present in ``y``; returns the thresholds and their F1-macro."""
+    labels = np.unique(y)
+    k = int(max(np.max(classes), np.max(y))) + 1
+    single, _ = choose_static_threshold(proba, classes, y, grid, static)
+    cm = np.zeros((num_bands, len(grid), k, k), dtype=np.int64)
+    for j, t in enumerate(grid):
+        pred = static_decision(proba, classes, t, static)
+        for b in range(num_bands):
+            rows = band == b
+            cm[b, j] = np.bincount(y[rows] * k + pred[rows], minlength=k * k).reshape(k, k)
+
+    def f1(idx):
+        return _f1_of_confusion(sum(cm[b, idx[b]] for b in range(num_bands)), labels)
+
+    idx = [list(grid).index(single)] * num_bands
+    best = f1(idx)
+    for _ in range(rounds):
+        changed = False
+        for b in range(num_bands):
+            for j in range(len(grid)):
+                trial = idx[:b] + [j] + idx[b + 1 :]
+                value = f1(trial)
+                if value > best + 1e-12:
+                    best, idx, changed = value, trial, True
+        if not changed:
+            break
+    return [grid[j] for j in idx], best
+
+
 def scores(y, pred, labels=None) -> dict:
     f1, per, cm = score(y, pred, labels)
     return {"f1_macro": f1, "f1_per_class": per, "confusion": cm.tolist()}
@@ -70,6 +154,16 @@ def format_matrix(cm: np.ndarray, short: tuple[str, ...] = SHORT_NAMES) -> str:
     for name, row in zip(short, cm):
         lines.append(f"| {name} | " + " | ".join(f"{100 * v:.1f}" for v in row) + " |")
     return "\n".join(lines)
+
+
+def validated_banded_point(clf, xval, yval, xva, yva, edges, static: int = STATIC, labels=None) -> dict:
+    """One STATIC threshold per band of ``|vr_compensated|`` (column 1 of the point features)
+    with ``edges`` (m/s), chosen on the models' validation sequences ``xval, yval``
+    (:func:`choose_banded_thresholds`), scored on the test (``"validation"``) sequences."""
+    bands = len(edges) + 1
+    t, f1 = choose_banded_thresholds(clf.predict_proba(xval), clf.classes_, yval, speed_bands(xval[:, 1], edges), bands)
+    pred = banded_static_decision(clf.predict_proba(xva), clf.classes_, t, speed_bands(xva[:, 1], edges), static)
+    return {"edges": list(edges), "chosen_t": t, "val_f1_macro": f1, "chosen": scores(yva, pred, labels)}
 
 
 def validated_operating_point(clf, xval, yval, xva, yva, val_names, static: int = STATIC, labels=None) -> dict:
@@ -88,3 +182,42 @@ def validated_operating_point(clf, xval, yval, xva, yva, val_names, static: int 
         "argmax": scores(yva, static_decision(proba, clf.classes_, None, static), labels),
         "chosen": scores(yva, static_decision(proba, clf.classes_, t, static), labels),
     }
+
+
+def report(res: dict, radius: float) -> str:
+    """The printed report of ``benchmarks/difficulty.py``'s result ``res``: both baselines'
+    scores and confusions, and their operating points where chosen."""
+    out = []
+    out.append(f"(b) sees the neighbourhood statistics {','.join(res['neighbour_features'])} within {radius} m")
+    out.append(
+        f"train sequences {res['train_sequences']}, not trained on (val) {res['val_sequences']}; "
+        f"train {res['n_train']} / validation {res['n_validation']} detections; "
+        f"validation class shares % {[round(100 * s, 2) for s in res['class_share_validation']]}"
+    )
+    for key in ("point", "neighbourhood"):
+        r = res[key]
+        out.append(
+            f"\n({key}) F1-macro {r['f1_macro']:.3f}  per class "
+            + ", ".join(f"{n} {v:.2f}" for n, v in zip(res["class_names"], r["f1_per_class"]))
+        )
+        out.append(format_matrix(np.array(r["confusion"]), res["short_names"]))
+    for key in ("point", "neighbourhood"):
+        op = res[key].get("static_operating_point")
+        if op is None:
+            continue
+        out.append(
+            f"\n({key}) STATIC operating point chosen on held-out train sequences {op['held_out_sequences']} "
+            f"(class counts {op['held_out_class_counts']}; fit counts {op['fit_class_counts'] or 'all train'}): "
+            + ", ".join(f"{'argmax' if r['t'] is None else r['t']} {r['f1_macro']:.3f}" for r in op["selection"])
+            + f" -> t = {'argmax' if op['chosen_t'] is None else op['chosen_t']}"
+        )
+        for name in ("argmax", "chosen"):
+            r = op[name]
+            out.append(
+                f"({key}, all train, validation) {name}: F1-macro {r['f1_macro']:.3f}  per class "
+                + ", ".join(f"{n} {v:.2f}" for n, v in zip(res["class_names"], r["f1_per_class"]))
+            )
+        out.append(format_matrix(np.array(op["chosen"]["confusion"]), res["short_names"]))
+        if "bands" in op:
+            out.append(band_report(key, op["bands"], res["class_names"]))
+    return "\n".join(out)

@@ -35,11 +35,14 @@ with ``--builtin``: the built-in dataset's validation drives, e.g. sequence_17 .
 sim-default, :attr:`radar_pyg.data.builtin.SimSpec.val_names`). They are left out of the
 training data, so both baselines train on exactly the sequences a model trains on, and
 ``--static-threshold`` then chooses t on them, with the classifier fitted on all train
-sequences (the one that is scored), as a model picks its checkpoint on them.
+sequences (the one that is scored), as a model picks its checkpoint on them;
+``--static-speed-bands E1,E2,...`` then also chooses one threshold per band of each
+detection's ``|vr_compensated|`` on them, as a model with ``static_speed_bands`` does
+(:func:`radar_pyg.lit.operating_point.choose_banded_thresholds`).
 
     python benchmarks/difficulty.py [--root DIR | --builtin sim-default | --sequences 16 --duration 30 --seed 0]
         [--static-threshold] [--val-sequences sequence_17,sequence_18] [--neighbour-features count,extent]
-        [--json FILE] [--predictions DIR]
+        [--static-speed-bands 0.2,0.5,1,2] [--json FILE] [--predictions DIR]
     python benchmarks/difficulty.py --builtin sim-nuscenes-default [--static-threshold]
 """
 
@@ -67,11 +70,16 @@ from _operating_point import (  # noqa: E402, F401  (re-exported: upper_bound.py
     CLASS_NAMES,
     SHORT_NAMES,
     STATIC,
+    banded_static_decision,
     choose_static_threshold,
     format_matrix,
+    parse_band_edges,
+    report,
     score,
     scores,
+    speed_bands,
     static_decision,
+    validated_banded_point,
     validated_operating_point,
 )
 
@@ -213,6 +221,7 @@ def run(
     val_sequences=(),
     neighbour_features=NEIGHBOUR_FEATURES,
     predictions: bool = False,
+    bands=None,
 ) -> dict:
     """Both baselines on ``root``; returns F1-macro, per-class F1, confusion matrices, counts.
 
@@ -223,6 +232,10 @@ def run(
     ``"static_operating_point"``; its argmax scores are the baseline's own): chosen on
     ``val_sequences`` when given (:func:`validated_operating_point`; they are then not
     trained on), else on held-out train sequences (:func:`static_operating_point`).
+
+    ``bands``: with ``static_threshold`` and ``val_sequences``, also one threshold per band
+    of ``|vr_compensated|`` with these edges (m/s; :func:`validated_banded_point`, key
+    ``"static_operating_point"["bands"]``), the models' ``static_speed_bands``.
 
     ``predictions``: also each baseline's class per test detection (``res[key]["predictions"]``,
     an int array in :func:`load_split` order): at the chosen threshold with
@@ -254,9 +267,11 @@ def run(
         res[key] = {"f1_macro": f1, "f1_per_class": per, "confusion": cm.tolist()}
         if static_threshold and val_sequences:
             xval = pvl if key == "point" else np.hstack([pvl, nvl])
-            res[key]["static_operating_point"] = validated_operating_point(
+            res[key]["static_operating_point"] = op = validated_operating_point(
                 clf, xval, yvl, xva, yva, val_sequences, static, labels
             )
+            if bands:
+                op["bands"] = validated_banded_point(clf, xval, yvl, xva, yva, bands, static, labels)
         elif static_threshold:
             res[key]["static_operating_point"] = static_operating_point(
                 xtr, ytr, seq, xva, yva, seed, max_train_per_class, clf_all=clf, static=static, labels=labels
@@ -264,7 +279,12 @@ def run(
         if predictions:
             op = res[key].get("static_operating_point")
             t = None if op is None else op["chosen_t"]
-            res[key]["predictions"] = static_decision(clf.predict_proba(xva), clf.classes_, t, static)
+            proba, cls = clf.predict_proba(xva), clf.classes_
+            res[key]["predictions"] = (
+                banded_static_decision(proba, cls, op["bands"]["chosen_t"], speed_bands(xva[:, 1], bands), static)
+                if op is not None and "bands" in op  # at the thresholds by speed band
+                else static_decision(proba, cls, t, static)
+            )
     return res
 
 
@@ -297,6 +317,11 @@ def main(argv: list[str] | None = None) -> int:
         default=",".join(NEIGHBOUR_FEATURES),
         help="comma-separated subset of the neighbourhood statistics that (b) sees (an ablation; default: all)",
     )
+    ap.add_argument(
+        "--static-speed-bands",
+        help="with --static-threshold and validation sequences: also one threshold per band of |vr_compensated| "
+        "with these comma-separated edges in m/s (the models' static_speed_bands), e.g. 0.2,0.5,1,2",
+    )
     ap.add_argument("--json", type=Path, help="also write the numbers to this file")
     ap.add_argument(
         "--predictions",
@@ -311,11 +336,17 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     if args.predictions is not None and args.predictions.exists() and not args.predictions.is_dir():
         ap.error(f"--predictions {args.predictions}: a file, not a folder; give a folder for the two csv files")
+    try:
+        bands = parse_band_edges(args.static_speed_bands, args.static_threshold)
+    except ValueError as err:
+        ap.error(str(err))
     val_sequences = [v for v in (args.val_sequences or "").split(",") if v]
     if args.val_sequences is None and args.builtin and args.root is None:
         from radar_pyg.data.builtin import BUILTIN
 
         val_sequences = BUILTIN[args.builtin].val_names
+    if bands and not val_sequences:
+        ap.error("--static-speed-bands chooses on the models' validation sequences: give --val-sequences or --builtin")
     t0 = time.time()
     with tempfile.TemporaryDirectory() as tmp:
         root = args.root
@@ -338,40 +369,12 @@ def main(argv: list[str] | None = None) -> int:
             val_sequences=val_sequences,
             neighbour_features=args.neighbour_features,
             predictions=args.predictions is not None,
+            bands=bands,
         )
         if args.predictions is not None:
             write_baseline_predictions(args.predictions, root, res)
     res["seconds"] = {"simulate": round(t_sim, 1), "total": round(time.time() - t0, 1)}
-    print(f"(b) sees the neighbourhood statistics {','.join(res['neighbour_features'])} within {args.radius} m")
-    print(
-        f"train sequences {res['train_sequences']}, not trained on (val) {res['val_sequences']}; "
-        f"train {res['n_train']} / validation {res['n_validation']} detections; "
-        f"validation class shares % {[round(100 * s, 2) for s in res['class_share_validation']]}"
-    )
-    for key in ("point", "neighbourhood"):
-        r = res[key]
-        print(
-            f"\n({key}) F1-macro {r['f1_macro']:.3f}  per class "
-            + ", ".join(f"{n} {v:.2f}" for n, v in zip(res["class_names"], r["f1_per_class"]))
-        )
-        print(format_matrix(np.array(r["confusion"]), res["short_names"]))
-    for key in ("point", "neighbourhood"):
-        op = res[key].get("static_operating_point")
-        if op is None:
-            continue
-        print(
-            f"\n({key}) STATIC operating point chosen on held-out train sequences {op['held_out_sequences']} "
-            f"(class counts {op['held_out_class_counts']}; fit counts {op['fit_class_counts'] or 'all train'}): "
-            + ", ".join(f"{'argmax' if r['t'] is None else r['t']} {r['f1_macro']:.3f}" for r in op["selection"])
-            + f" -> t = {'argmax' if op['chosen_t'] is None else op['chosen_t']}"
-        )
-        for name in ("argmax", "chosen"):
-            r = op[name]
-            print(
-                f"({key}, all train, validation) {name}: F1-macro {r['f1_macro']:.3f}  per class "
-                + ", ".join(f"{n} {v:.2f}" for n, v in zip(res["class_names"], r["f1_per_class"]))
-            )
-        print(format_matrix(np.array(op["chosen"]["confusion"]), res["short_names"]))
+    print(report(res, args.radius))
     print(f"\n{res['seconds']}")
     if args.json:
         args.json.write_text(json.dumps(res, indent=2))

@@ -84,3 +84,65 @@ def test_neighbourhood_baseline_sees_only_the_chosen_statistics(simulated_datase
     assert res["neighbour_features"] == ["count", "extent"]
     assert seen == [len(difficulty.POINT_FEATURES), len(difficulty.POINT_FEATURES) + 2]
     assert 0.0 <= res["neighbourhood"]["f1_macro"] <= 1.0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_banded_thresholds_are_the_models_rule(seed):
+    """The baselines' thresholds by speed band (numpy, scikit-learn's F1) against the models'
+    (radar_pyg.lit.operating_point, torch), on probabilities where every class is a target."""
+    import torch
+
+    from radar_pyg.lit.operating_point import choose_banded_thresholds
+
+    rng = np.random.default_rng(seed)
+    proba = rng.dirichlet(np.ones(6), size=600)
+    y = np.r_[np.arange(6), rng.integers(0, 6, 594)]
+    speed = rng.exponential(1.0, 600)
+    edges = [0.2, 0.5, 1.0, 2.0]
+    band = operating_point.speed_bands(speed, edges)
+    assert band.tolist() == [sum(v >= e for e in edges) for v in speed]
+    t, f1 = operating_point.choose_banded_thresholds(proba, np.arange(6), y, band, 5)
+    grid = operating_point.STATIC_GRID
+    t_torch, f1_torch = choose_banded_thresholds(
+        torch.tensor(proba), torch.tensor(y), 5, torch.tensor(band), 5, grid=grid
+    )
+    assert t == t_torch and f1 == pytest.approx(f1_torch)
+    pred = operating_point.banded_static_decision(proba, np.arange(6), t, band)
+    assert operating_point.score(y, pred)[0] == pytest.approx(f1)
+
+
+def test_difficulty_bands_choose_on_the_validation_drives_and_predict_with_them(simulated_dataset, tmp_path, capsys):
+    import json
+
+    from radar_pyg.reports import read_predictions_csv
+
+    root = simulated_dataset(4, 3.0, 0)
+    val = difficulty.split_names(difficulty.open_source(root), "train")[0]
+    out, js = tmp_path / "pred", tmp_path / "res.json"
+    args = ["--root", str(root), "--static-threshold", "--val-sequences", val, "--static-speed-bands", "0.5,2"]
+    assert difficulty.main(args + ["--predictions", str(out), "--json", str(js)]) == 0
+    assert "STATIC thresholds by |vr_compensated| band, edges [0.5, 2.0] m/s" in capsys.readouterr().out
+    res = json.loads(js.read_text())
+    for key in ("point", "neighbourhood"):
+        op = res[key]["static_operating_point"]
+        bands = op["bands"]
+        assert len(bands["chosen_t"]) == 3 and bands["edges"] == [0.5, 2.0]
+        assert bands["val_f1_macro"] >= max(r["f1_macro"] for r in op["selection"]) - 1e-12
+        p = read_predictions_csv(out / f"{key}.csv")  # the predictions are the banded ones
+        labels = list(range(6))
+        f1 = operating_point.score(p["true_id"], p["pred_id"], labels)[0]
+        assert f1 == pytest.approx(bands["chosen"]["f1_macro"])
+    for extra, message in (
+        (["--static-speed-bands", "2,0.5"], "give increasing positive speeds"),
+        (["--static-speed-bands", "fast"], "give increasing positive speeds"),
+    ):
+        with pytest.raises(SystemExit):
+            difficulty.main(["--root", str(root), "--static-threshold", "--val-sequences", val] + extra)
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert message in err
+    with pytest.raises(SystemExit):
+        difficulty.main(["--root", str(root), "--static-speed-bands", "0.5"])
+    assert "needs --static-threshold" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        difficulty.main(["--root", str(root), "--static-threshold", "--static-speed-bands", "0.5"])
+    assert "give --val-sequences or --builtin" in capsys.readouterr().err
