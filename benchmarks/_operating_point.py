@@ -14,9 +14,11 @@ from radar_pyg.classes import RADARSCENES_BENCHMARK
 
 CLASS_NAMES = RADARSCENES_BENCHMARK.names
 STATIC = 5
-STATIC_GRID = (None, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
+STATIC_GRID = (None, 0.5, 0.3, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 5e-4, 2e-4, 1e-4, 5e-5, 2e-5, 1e-5)
 """Candidate operating points of the STATIC decision: ``None`` is argmax, a number t means
-STATIC when P(static) >= t, else the most likely other class."""
+STATIC when P(static) >= t, else the most likely other class. The entries below 0.005 (since
+2026-12-25) are the models' (:data:`radar_pyg.lit.operating_point.STATIC_GRID`), so that
+thresholds by speed band have the same candidates on both sides."""
 
 
 def score(yva, pred, labels=None):

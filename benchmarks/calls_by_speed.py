@@ -2,8 +2,9 @@
 
 For every kept, scored test detection (``score_mask``; the dropped ones take their nearest
 kept point's class and have no Doppler in the batch), the predicted class at the
-checkpoint's STATIC threshold (:func:`radar_pyg.lit.operating_point.static_decision`, the
-``static_threshold`` the fit's last validation stored; argmax where none), binned by
+checkpoint's STATIC threshold (:func:`radar_pyg.lit.operating_point.decide`, the
+``static_threshold`` the fit's last validation stored, one per Doppler band with the config's
+``static_speed_bands``; argmax where none), binned by
 ``|vr_compensated|`` (m/s, ego-motion compensated radial velocity). Each row: true class,
 speed bin, count, and the share called each class (docs/learning.md). One selection of each
 window (``eval_draws`` 1 whatever the config says: "kept" is a property of one selection).
@@ -17,14 +18,15 @@ import argparse
 
 import torch
 
-from radar_pyg.lit.operating_point import static_decision
+from radar_pyg.lit.operating_point import decide
 from radar_pyg.run.cli import RadarCLI
 
 EDGES = (0.0, 0.2, 0.5, 1.0, 2.0, float("inf"))
 
 
-def kept_calls(model, loader, static: int, t) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """``(true, predicted, |vr_compensated|)`` of every kept, scored detection."""
+def kept_calls(model, loader, static: int, t, edges=None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(true, predicted, |vr_compensated|)`` of every kept, scored detection (``t``: one
+    threshold, or one per band of ``edges``, :func:`radar_pyg.lit.operating_point.decide`)."""
     ys, ps, vs = [], [], []
     with torch.no_grad():
         for batch in loader:
@@ -34,7 +36,7 @@ def kept_calls(model, loader, static: int, t) -> tuple[torch.Tensor, torch.Tenso
                     "give a config whose data is RadarScenes-format, e.g. experiments/radar_dgcnn.yaml"
                 )
             keep = batch.score_mask
-            pred = static_decision(model(batch).softmax(1), static, t)
+            pred = decide(model(batch).softmax(1), static, t, batch.vr_compensated, edges)
             ys.append(batch.y[keep])
             ps.append(pred[keep])
             vs.append(batch.vr_compensated[keep].abs())
@@ -69,7 +71,8 @@ def main(argv=None) -> None:
     model.eval()
     dm.setup("test")
     t = ckpt.get("static_threshold")
-    y, pred, speed = kept_calls(model, dm.test_dataloader(), dm.static_class, t)
+    edges = model.hparams.get("static_speed_bands")
+    y, pred, speed = kept_calls(model, dm.test_dataloader(), dm.static_class, t, edges)
     print(f"STATIC threshold t = {t}")
     print("\n".join(table(y, pred, speed, dm.class_names)))
 

@@ -38,6 +38,14 @@ from torch import Tensor
 
 STATIC_GRID: tuple[Optional[float], ...] = (
     None,
+    1e-5,
+    2e-5,
+    5e-5,
+    1e-4,
+    2e-4,
+    5e-4,
+    0.001,
+    0.002,
     0.005,
     0.01,
     0.02,
@@ -54,7 +62,10 @@ STATIC_GRID: tuple[Optional[float], ...] = (
     0.99,
 )
 """Candidate thresholds t (``None``: argmax), from "STATIC when at all likely" to "STATIC only
-when nearly certain"."""
+when nearly certain". The entries below 0.005 (since 2026-12-25) are for models whose
+probabilities are not calibrated to the training prior, e.g. ``loss="logit_adjusted"``,
+whose STATIC probability is the prior-free one (docs/learning.md, "The logit-adjusted loss and
+one STATIC threshold per Doppler band")."""
 
 
 def static_decision(probs: Tensor, static: int, t: Optional[float]) -> Tensor:
