@@ -10,3 +10,5 @@
 config: ../radar_dgcnn.yaml
 data: ../data/nuscenes.yaml
 model.model.init_args.offset_norm: false  # a dotted key: a nested model: block would replace the method file's whole model
+model.loss: weighted_ce   # the nuScenes rows were measured with Eq. 5.1 + 5.5 and one STATIC threshold; the
+model.static_speed_bands: null  # quick profile's logit-adjusted loss and Doppler bands are not measured here yet
