@@ -136,9 +136,10 @@ def test_composed_configs_read_their_pieces_relative_to_the_file(tmp_path):
     assert thesis["model"]["model"]["init_args"]["offset_norm"] is False  # the thesis protocol: plain Eq. 5.7
 
 
-def test_the_nuscenes_variant_is_the_method_file_with_its_one_change(tmp_path):
+def test_the_nuscenes_variant_is_the_method_file_with_its_measured_changes(tmp_path):
     """experiments/nuscenes/radar_dgcnn.yaml composes the method file and the nuScenes data piece
-    and changes offset_norm only: the same config as the README's command with the override."""
+    and changes offset_norm, the loss and the Doppler bands back to what the nuScenes rows were
+    measured with: the same config as the README's command with those overrides."""
     variant = print_config("--config", str(REPO / "experiments" / "nuscenes" / "radar_dgcnn.yaml"), cwd=tmp_path)
     by_hand = print_config(
         "--config",
@@ -147,11 +148,18 @@ def test_the_nuscenes_variant_is_the_method_file_with_its_one_change(tmp_path):
         str(REPO / "experiments" / "data" / "nuscenes.yaml"),
         "--model.model.init_args.offset_norm",
         "false",
+        "--model.loss",
+        "weighted_ce",
+        "--model.static_speed_bands",
+        "null",
         cwd=tmp_path,
     )
     assert variant == by_hand
     assert variant["data"]["init_args"]["builtin"] == "sim-nuscenes-default"
     assert variant["model"]["model"]["init_args"]["offset_norm"] is False
+    assert variant["model"]["loss"] == "weighted_ce" and variant["model"]["static_speed_bands"] is None
+    method = print_config("--config", str(REPO / "experiments" / "radar_dgcnn.yaml"), cwd=tmp_path)
+    assert method["model"]["loss"] == "logit_adjusted" and method["model"]["static_speed_bands"] == [0.2, 0.5, 1.0, 2.0]
     assert variant["model"]["operating_point"] == "val" and variant["model"]["optimizer"]["init_args"]["lr"] == 1e-3
 
 

@@ -1,5 +1,6 @@
 # RADAR-DGCNN's quick profile (../radar_dgcnn.yaml) on nuScenes radar (../data/nuscenes.yaml) with
-# EdgeConv 1's plain Eq. 5.7 (offset_norm: false), the one change: on the built-in simulated
+# the loss and STATIC decision its nuScenes rows were measured with (the last two keys) and
+# EdgeConv 1's plain Eq. 5.7 (offset_norm: false): on the built-in simulated
 # nuScenes data the offsets at their own scale, which lift the model on sim-default, cost
 # 0.022 +- 0.018 F1-macro over 3 seeds (docs/learning.md, "Offsets at their own scale"); the
 # nuScenes tables of docs/results.md were made with plain Eq. 5.7.
