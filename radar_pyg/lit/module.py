@@ -158,7 +158,7 @@ class PointClassifier(LightningModule):
         self.test_confusion_matrix = self.test_f1_per_class = None
         self.val_confusion_matrix = self.val_f1_per_class = None
         self.static_threshold: float | list | None = None  # t of the operating point (per band); None: argmax
-        self._val_rows: list[tuple[Tensor, Tensor]] = []
+        self._val_rows: list[tuple[Tensor, Tensor, Tensor | None]] = []  # probs, target, speed
 
     # ------------------------------------------------------------------ loss / setup
     def _build_loss(self, weights) -> None:
