@@ -114,31 +114,19 @@ def choose_banded_thresholds(proba, classes, y, band, num_bands: int, grid=STATI
     :func:`radar_pyg.lit.operating_point.choose_banded_thresholds`): from
     :func:`choose_static_threshold`'s t in every band, coordinate ascent of F1-macro over the
     classes present in ``y``; returns the thresholds and their F1-macro."""
+    from radar_pyg.lit.operating_point import ascend_bands
+
     labels = np.unique(y)
     k = int(max(np.max(classes), np.max(y))) + 1
-    single, _ = choose_static_threshold(proba, classes, y, grid, static)
     cm = np.zeros((num_bands, len(grid), k, k), dtype=np.int64)
     for j, t in enumerate(grid):
         pred = static_decision(proba, classes, t, static)
         for b in range(num_bands):
             rows = band == b
             cm[b, j] = np.bincount(y[rows] * k + pred[rows], minlength=k * k).reshape(k, k)
-
-    def f1(idx):
-        return _f1_of_confusion(sum(cm[b, idx[b]] for b in range(num_bands)), labels)
-
-    idx = [list(grid).index(single)] * num_bands
-    best = f1(idx)
-    for _ in range(rounds):
-        changed = False
-        for b in range(num_bands):
-            for j in range(len(grid)):
-                trial = idx[:b] + [j] + idx[b + 1 :]
-                value = f1(trial)
-                if value > best + 1e-12:
-                    best, idx, changed = value, trial, True
-        if not changed:
-            break
+    idx, best = ascend_bands(
+        lambda idx: _f1_of_confusion(sum(cm[b, j] for b, j in enumerate(idx)), labels), cm.shape[:2], rounds
+    )
     return [grid[j] for j in idx], best
 
 

@@ -15,8 +15,8 @@ the same rule and grid choose the difficulty baselines' operating point in
 ``benchmarks/difficulty.py`` (which sweeps t <= 0.5 only: its class-balanced classifiers
 only ever call too many movers), so model and baselines are compared on equal terms.
 
-**By Doppler speed** (not in the thesis; docs/learning.md, "One STATIC threshold per Doppler
-band"): with band edges :math:`0 < e_1 < \dots < e_k` (m/s) each detection falls in band
+**By Doppler speed** (not in the thesis; docs/learning.md, "The logit-adjusted loss and one
+STATIC threshold per Doppler band"): with band edges :math:`0 < e_1 < \dots < e_k` (m/s) each detection falls in band
 :math:`b(i)` of its own :math:`|v_i|` (``[0, e_1)``, ..., ``[e_k, \infty)``) and the rule
 above applies with that band's threshold :math:`t_{b(i)}`
 (:func:`banded_static_decision`). :func:`choose_banded_thresholds` starts from the single t
@@ -122,6 +122,7 @@ def speed_band(speed: Tensor, edges: Sequence[float]) -> Tensor:
 
 
 def check_band_edges(edges: Sequence[float]) -> None:
+    """Raise a one-line ``ValueError`` unless ``edges`` are increasing, positive and finite."""
     values = list(edges)
     ok = len(values) > 0 and all(float(e) > 0 and float(e) < float("inf") for e in values)
     if not ok or any(b <= a for a, b in zip(values, values[1:])):
@@ -173,7 +174,6 @@ def choose_banded_thresholds(
     ties keep the current t). Returns the thresholds and their F1-macro."""
     if band.shape != target.shape:
         raise ValueError(f"operating point: band {tuple(band.shape)} and target {tuple(target.shape)} do not match")
-    single, _ = choose_static_threshold(probs, target, static, grid)
     c = probs.size(1)
     # per band and grid entry: the confusion of that band's rows at that t (the sum over bands is the whole)
     cm = torch.zeros(num_bands, len(grid), c, c, dtype=torch.long)
@@ -181,24 +181,38 @@ def choose_banded_thresholds(
         pred = static_decision(probs, static, t)
         for b in range(num_bands):
             rows = band == b
-            cm[b, j] = confusion(pred[rows], target[rows], c)
-    idx = [list(grid).index(single)] * num_bands
-    best = macro_f1_of_confusion(sum(cm[b, idx[b]] for b in range(num_bands)))
+            cm[b, j] = confusion(pred[rows], target[rows], c).cpu()
+    idx, best = ascend_bands(
+        lambda idx: macro_f1_of_confusion(sum(cm[b, j] for b, j in enumerate(idx))), cm.shape[:2], rounds
+    )
+    return [grid[j] for j in idx], best
+
+
+def ascend_bands(f1, shape: tuple[int, int], rounds: int = 3) -> tuple[list[int], float]:
+    """Coordinate ascent of ``f1(indices)`` (one grid index per band; ``shape`` = (bands, grid
+    entries)): from the best common index (ties: the earlier entry, as
+    :func:`choose_static_threshold`), ``rounds`` passes over the bands, a change kept only if
+    it raises ``f1``. Returns the indices and their ``f1``."""
+    num_bands, size = int(shape[0]), int(shape[1])
+    single = max(range(size), key=lambda j: (f1([j] * num_bands), -j))
+    idx = [single] * num_bands
+    best = f1(idx)
     for _ in range(rounds):
         changed = False
         for b in range(num_bands):
-            for j in range(len(grid)):
+            for j in range(size):
                 trial = idx[:b] + [j] + idx[b + 1 :]
-                f1 = macro_f1_of_confusion(sum(cm[k, trial[k]] for k in range(num_bands)))
-                if f1 > best + 1e-12:
-                    best, idx, changed = f1, trial, True
+                value = f1(trial)
+                if value > best + 1e-12:
+                    best, idx, changed = value, trial, True
         if not changed:
             break
-    return [grid[j] for j in idx], best
+    return idx, best
 
 
 __all__ = [
     "STATIC_GRID",
+    "ascend_bands",
     "banded_static_decision",
     "choose_banded_thresholds",
     "choose_static_threshold",
